@@ -1,0 +1,486 @@
+"""Unit tests of tether_ocp.scenario: shipped files, unit conversion, every validation rule."""
+
+import copy
+import json
+import math
+from datetime import datetime
+from pathlib import Path
+
+import pytest
+
+from tether_ocp.constants import GM_EARTH_M3_S2, R_EARTH_M
+from tether_ocp.scenario import (
+    Scenario,
+    ScenarioError,
+    load_scenario,
+    parse_override,
+    scenario_from_dict,
+)
+
+SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"
+SHIPPED = sorted(SCENARIO_DIR.glob("*.toml"))
+
+BASE = {
+    "name": "test_case",
+    "satellites": {"m1_kg": 15.0, "m2_kg": 5.0},
+    "tether": {"length_m": 10.0},
+    "orbit": {"epoch_utc": "2004-08-16T00:00:00", "altitude_km": 400.0, "inclination_deg": 51.0},
+    "propagation": {"duration_orbits": 3.0, "output_step_s": 10.0},
+}
+
+
+DELETE = object()
+
+
+def _toml_value(value):
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return json.dumps(value)
+    if isinstance(value, float) and not math.isfinite(value):
+        return "nan" if math.isnan(value) else ("inf" if value > 0 else "-inf")
+    return repr(value)
+
+
+def _to_toml(data):
+    """Serialise a two-level scenario dict (scalars, then tables of scalars) to TOML."""
+    lines = [f"{k} = {_toml_value(v)}" for k, v in data.items() if not isinstance(v, dict)]
+    for table, keys in data.items():
+        if isinstance(keys, dict):
+            lines.append(f"[{table}]")
+            lines += [f"{k} = {_toml_value(v)}" for k, v in keys.items()]
+    return "\n".join(lines) + "\n"
+
+
+def _modified(changes):
+    """BASE with ``changes`` applied: {table: {key: value or DELETE}}, table DELETE, top keys."""
+    data = copy.deepcopy(BASE)
+    for table, value in changes.items():
+        if value is DELETE:
+            del data[table]
+        elif isinstance(value, dict) and isinstance(data.get(table), dict):
+            for key, item in value.items():
+                if item is DELETE:
+                    del data[table][key]
+                else:
+                    data[table][key] = item
+        else:
+            data[table] = value
+    return data
+
+
+def _load(tmp_path, data, name="case.toml"):
+    path = tmp_path / name
+    path.write_text(_to_toml(data))
+    return load_scenario(path)
+
+
+def _error(tmp_path, changes):
+    with pytest.raises(ScenarioError) as info:
+        _load(tmp_path, _modified(changes))
+    message = str(info.value)
+    assert "\n" not in message
+    assert message.startswith(str(tmp_path / "case.toml") + ": ")
+    return message
+
+
+# --------------------------------------------------------------------------- shipped files
+
+
+def test_all_shipped_scenarios_are_present():
+    names = {p.stem for p in SHIPPED}
+    assert names == {
+        "fig03_baseline_400km", "fig04_alpha20", "fig04_beta20", "fig05_beta20_alphadot",
+        "fig06_alphadot", "fig06_betadot", "fig09_baseline_900km",
+    }
+
+
+@pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.stem)
+def test_shipped_scenario_loads(path):
+    sc = load_scenario(path)
+    assert isinstance(sc, Scenario)
+    assert sc.name == path.stem
+    assert "AIAA 2004-5311 Fig." in sc.description
+    assert (sc.satellites.m1_kg, sc.satellites.m2_kg, sc.tether.length_m) == (15.0, 5.0, 10.0)
+    assert sc.orbit.eccentricity == 0.0
+    assert sc.orbit.inclination_rad == pytest.approx(math.radians(51.0))
+    assert sc.orbit.epoch == datetime(2004, 8, 16)
+    assert sc.forces.gravity == "point-mass"
+    assert sc.propagation.integrator == "idas"
+    assert sc.propagation.output_step_s == 10.0
+    assert sc.raw["propagation"]["duration_orbits"] == 3.0
+    altitude_km = 900.0 if path.stem == "fig09_baseline_900km" else 400.0
+    assert sc.orbit.semi_major_axis_m == pytest.approx(R_EARTH_M + altitude_km * 1e3, rel=1e-15)
+
+
+def test_fig03_values_converted_to_si():
+    sc = load_scenario(SCENARIO_DIR / "fig03_baseline_400km.toml")
+    a = 6778.1363e3
+    assert sc.orbit.semi_major_axis_m == pytest.approx(a, rel=1e-15)
+    period = 2 * math.pi * math.sqrt(a**3 / GM_EARTH_M3_S2)
+    assert sc.propagation.duration_s == pytest.approx(3 * period, rel=1e-14)
+    assert sc.propagation.duration_s == pytest.approx(16660.87, abs=0.01)
+    assert sc.orbit.epoch_utc == "2004-08-16T00:00:00"
+    assert (sc.orbit.raan_rad, sc.orbit.arg_perigee_rad, sc.orbit.true_anomaly_rad) == (0, 0, 0)
+    lib = sc.libration
+    assert (lib.alpha_rad, lib.beta_rad, lib.alpha_dot_rad_s, lib.beta_dot_rad_s) == (0, 0, 0, 0)
+    assert sc.source == str(SCENARIO_DIR / "fig03_baseline_400km.toml")
+
+
+def test_angles_and_rates_converted():
+    sc = load_scenario(SCENARIO_DIR / "fig05_beta20_alphadot.toml")
+    assert sc.libration.beta_rad == pytest.approx(math.radians(20.0))
+    assert sc.libration.alpha_dot_rad_s == 0.005
+    assert sc.libration.alpha_rad == 0.0
+
+
+# --------------------------------------------------------------------------- valid variants
+
+
+def test_defaults_when_optional_tables_and_keys_are_absent(tmp_path):
+    sc = _load(tmp_path, BASE)
+    assert sc.description == ""
+    assert sc.forces.gravity == "point-mass"
+    assert sc.libration.alpha_rad == sc.libration.beta_dot_rad_s == 0.0
+    p = sc.propagation
+    assert (p.integrator, p.cvodes_method, p.rtol, p.on_slack, p.layout) == (
+        "idas", "adams", 1e-10, "stop", "relative",
+    )
+    assert sc.raw["libration"]["beta_deg"] == 0.0 and sc.raw["propagation"]["rtol"] == 1e-10
+
+
+def test_ints_accepted_for_floats(tmp_path):
+    sc = _load(tmp_path, _modified({"satellites": {"m1_kg": 15}, "propagation": {"duration_orbits": 3}}))
+    assert sc.satellites.m1_kg == 15.0 and isinstance(sc.satellites.m1_kg, float)
+
+
+def test_semi_major_axis_and_duration_seconds(tmp_path):
+    data = _modified({
+        "orbit": {"altitude_km": DELETE, "semi_major_axis_km": 7000.0, "eccentricity": 0.01},
+        "propagation": {"duration_orbits": DELETE, "duration_s": 600.0},
+    })
+    sc = _load(tmp_path, data)
+    assert sc.orbit.semi_major_axis_m == 7.0e6
+    assert sc.orbit.eccentricity == 0.01
+    assert sc.propagation.duration_s == 600.0
+
+
+def test_epoch_with_offset_stored_as_naive_utc(tmp_path):
+    sc = _load(tmp_path, _modified({"orbit": {"epoch_utc": "2004-08-16T02:30:00+02:00"}}))
+    assert sc.orbit.epoch == datetime(2004, 8, 16, 0, 30)
+    assert sc.orbit.epoch.tzinfo is None
+    assert sc.orbit.epoch_utc == "2004-08-16T02:30:00+02:00"
+
+
+def test_scenario_from_dict_default_source():
+    sc = scenario_from_dict(BASE)
+    assert sc.source == "<dict>"
+    with pytest.raises(ScenarioError, match=r"^<dict>: \[tether\] length_m = 0.0: must be > 0$"):
+        scenario_from_dict(_modified({"tether": {"length_m": 0.0}}))
+
+
+# --------------------------------------------------------------------------- bad input
+
+
+def test_message_format_exact(tmp_path):
+    message = _error(tmp_path, {"satellites": {"m1_kg": -1.0}})
+    assert message == f"{tmp_path / 'case.toml'}: [satellites] m1_kg = -1.0: must be > 0"
+
+
+def test_unknown_key_lists_valid_keys(tmp_path):
+    message = _error(tmp_path, {"orbit": {"altitude": 400.0}})
+    assert "unknown key [orbit] altitude; valid keys: altitude_km, arg_perigee_deg," in message
+    assert "true_anomaly_deg" in message
+
+
+def test_unknown_table_lists_valid_tables(tmp_path):
+    message = _error(tmp_path, {"orbits": {"altitude_km": 400.0}})
+    assert "unknown key orbits; valid keys: description, forces, libration, name, orbit," in message
+
+
+def test_unknown_top_level_key(tmp_path):
+    assert "unknown key title" in _error(tmp_path, {"title": "x"})
+
+
+def test_missing_required_key(tmp_path):
+    message = _error(tmp_path, {"satellites": {"m1_kg": DELETE}})
+    assert "missing required key [satellites] m1_kg" in message
+
+
+def test_missing_required_top_level_key(tmp_path):
+    assert "missing required key name" in _error(tmp_path, {"name": DELETE})
+
+
+def test_missing_required_table(tmp_path):
+    message = _error(tmp_path, {"tether": DELETE})
+    assert "missing required table [tether]" in message and "length_m" in message
+
+
+def test_empty_name(tmp_path):
+    assert 'name = "  ": must not be empty' in _error(tmp_path, {"name": "  "})
+
+
+def test_string_where_number_expected(tmp_path):
+    message = _error(tmp_path, {"satellites": {"m2_kg": "5"}})
+    assert '[satellites] m2_kg = "5": must be a number' in message
+
+
+def test_bool_is_not_a_number(tmp_path):
+    assert "[tether] length_m = true: must be a number" in _error(tmp_path, {"tether": {"length_m": True}})
+
+
+def test_number_where_string_expected(tmp_path):
+    message = _error(tmp_path, {"propagation": {"integrator": 3}})
+    assert "[propagation] integrator = 3: must be a string" in message
+
+
+def test_unquoted_datetime_is_not_a_string(tmp_path):
+    path = tmp_path / "case.toml"
+    path.write_text(_to_toml(BASE).replace('"2004-08-16T00:00:00"', "2004-08-16T00:00:00"))
+    with pytest.raises(ScenarioError, match=r"\[orbit\] epoch_utc = .*must be a string") as info:
+        load_scenario(path)
+    assert str(path) in str(info.value)
+
+
+def test_value_where_table_expected(tmp_path):
+    assert "satellites = 5: must be a table" in _error(tmp_path, {"satellites": 5})
+
+
+@pytest.mark.parametrize("value", [math.nan, math.inf, -math.inf])
+def test_nan_and_inf_rejected(tmp_path, value):
+    message = _error(tmp_path, {"libration": {"alpha_deg": value}})
+    assert "[libration] alpha_deg" in message and "must be a finite number" in message
+
+
+@pytest.mark.parametrize(
+    ("table", "key", "value"),
+    [
+        ("satellites", "m1_kg", 0.0),
+        ("satellites", "m2_kg", -5.0),
+        ("tether", "length_m", -10.0),
+        ("propagation", "output_step_s", 0.0),
+        ("propagation", "duration_orbits", -3.0),
+    ],
+)
+def test_must_be_positive(tmp_path, table, key, value):
+    message = _error(tmp_path, {table: {key: value}})
+    assert f"[{table}] {key} = {value!r}: must be > 0" in message
+
+
+def test_duration_s_must_be_positive(tmp_path):
+    changes = {"propagation": {"duration_orbits": DELETE, "duration_s": 0}}
+    assert "[propagation] duration_s = 0.0: must be > 0" in _error(tmp_path, changes)
+
+
+def test_semi_major_axis_must_be_positive(tmp_path):
+    changes = {"orbit": {"altitude_km": DELETE, "semi_major_axis_km": -7000.0}}
+    assert "[orbit] semi_major_axis_km = -7000.0: must be > 0" in _error(tmp_path, changes)
+
+
+@pytest.mark.parametrize("value", [1.0, -0.1, 1.5])
+def test_eccentricity_range(tmp_path, value):
+    message = _error(tmp_path, {"orbit": {"eccentricity": value}})
+    assert f"[orbit] eccentricity = {value!r}: must be in [0, 1)" in message
+
+
+def test_perigee_below_surface(tmp_path):
+    message = _error(tmp_path, {"orbit": {"eccentricity": 0.1}})
+    # a = 6778.1363 km, perigee radius 6100.32267 km: 278.0 km below R_EARTH_M
+    assert "[orbit] altitude_km = 400.0" in message and "[orbit] eccentricity = 0.1" in message
+    assert "perigee altitude -277.814 km is below the Earth's surface" in message
+
+
+def test_negative_altitude_is_below_surface(tmp_path):
+    message = _error(tmp_path, {"orbit": {"altitude_km": -10.0}})
+    assert "[orbit] altitude_km = -10.0" in message and "perigee altitude -10.000 km" in message
+
+
+def test_output_step_longer_than_duration(tmp_path):
+    changes = {"propagation": {"duration_orbits": DELETE, "duration_s": 100.0, "output_step_s": 200.0}}
+    message = _error(tmp_path, changes)
+    assert "[propagation] output_step_s = 200.0: must be <= the duration (100 s)" in message
+
+
+@pytest.mark.parametrize("value", [0.0, -1e-10, 1.0])
+def test_rtol_range(tmp_path, value):
+    message = _error(tmp_path, {"propagation": {"rtol": value}})
+    assert f"[propagation] rtol = {value!r}: must be in (0, 1)" in message
+
+
+@pytest.mark.parametrize(
+    ("table", "key", "valid"),
+    [
+        ("propagation", "integrator", '"idas", "cvodes"'),
+        ("propagation", "cvodes_method", '"adams", "bdf"'),
+        ("propagation", "on_slack", '"stop", "continue"'),
+        ("propagation", "layout", '"relative", "satellites"'),
+        ("forces", "gravity", '"point-mass"'),
+    ],
+)
+def test_unknown_choice_lists_valid_names(tmp_path, table, key, valid):
+    message = _error(tmp_path, {table: {key: "bogus"}})
+    assert f'[{table}] {key} = "bogus": must be one of {valid}' in message
+
+
+def test_altitude_and_semi_major_axis_both(tmp_path):
+    message = _error(tmp_path, {"orbit": {"semi_major_axis_km": 6778.0}})
+    assert "[orbit] altitude_km = 400.0 and [orbit] semi_major_axis_km = 6778.0" in message
+    assert "give only one of them" in message
+
+
+def test_altitude_and_semi_major_axis_neither(tmp_path):
+    message = _error(tmp_path, {"orbit": {"altitude_km": DELETE}})
+    assert "missing key [orbit] altitude_km or [orbit] semi_major_axis_km: give exactly one" in message
+
+
+def test_duration_both(tmp_path):
+    message = _error(tmp_path, {"propagation": {"duration_s": 100.0}})
+    assert "[propagation] duration_s = 100.0 and [propagation] duration_orbits = 3.0" in message
+
+
+def test_duration_neither(tmp_path):
+    message = _error(tmp_path, {"propagation": {"duration_orbits": DELETE}})
+    assert "missing key [propagation] duration_s or [propagation] duration_orbits" in message
+
+
+@pytest.mark.parametrize("value", ["16 Aug 2004", "2004-13-01T00:00:00", ""])
+def test_bad_epoch(tmp_path, value):
+    message = _error(tmp_path, {"orbit": {"epoch_utc": value}})
+    assert f"[orbit] epoch_utc = {json.dumps(value)}: must be an ISO 8601 date-time" in message
+
+
+@pytest.mark.parametrize("value", [90.5, -91.0])
+def test_beta_range(tmp_path, value):
+    message = _error(tmp_path, {"libration": {"beta_deg": value}})
+    assert f"[libration] beta_deg = {value!r}: must be in [-90, 90]" in message
+
+
+@pytest.mark.parametrize("value", [-1.0, 180.5])
+def test_inclination_range(tmp_path, value):
+    message = _error(tmp_path, {"orbit": {"inclination_deg": value}})
+    assert f"[orbit] inclination_deg = {value!r}: must be in [0, 180]" in message
+
+
+def test_toml_syntax_error(tmp_path):
+    path = tmp_path / "broken.toml"
+    path.write_text('name = "x"\n[satellites]\nm1_kg = = 3\n')
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(path)
+    message = str(info.value)
+    assert message.startswith(f"{path}: TOML syntax error: ") and "line 3" in message
+    assert "\n" not in message
+
+
+def test_missing_file(tmp_path):
+    path = tmp_path / "nope.toml"
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(path)
+    message = str(info.value)
+    assert message == f"{path}: cannot read scenario file: No such file or directory"
+
+
+def test_not_a_mapping():
+    with pytest.raises(ScenarioError, match=r"^x: a scenario must be a table"):
+        scenario_from_dict([1, 2], source="x")
+
+
+# --------------------------------------------------------------------------- overrides
+
+
+@pytest.fixture
+def fig03():
+    return load_scenario(SCENARIO_DIR / "fig03_baseline_400km.toml")
+
+
+def test_updated_duration_s_replaces_duration_orbits(fig03):
+    sc = fig03.updated({"propagation": {"duration_s": 100.0}})
+    assert sc.propagation.duration_s == 100.0
+    assert "duration_orbits" not in sc.raw["propagation"]
+    assert sc.propagation.output_step_s == 10.0 and sc.orbit == fig03.orbit
+    assert fig03.raw["propagation"]["duration_orbits"] == 3.0  # original untouched
+    assert sc.source == fig03.source
+
+
+def test_updated_semi_major_axis_replaces_altitude(fig03):
+    sc = fig03.updated({"orbit": {"semi_major_axis_km": 7000.0}})
+    assert sc.orbit.semi_major_axis_m == 7.0e6
+    assert "altitude_km" not in sc.raw["orbit"]
+
+
+def test_updated_both_of_a_pair_is_rejected(fig03):
+    with pytest.raises(ScenarioError, match="give only one of them"):
+        fig03.updated({"propagation": {"duration_s": 1.0e3, "duration_orbits": 1.0}})
+
+
+def test_updated_keeps_other_keys_and_adds_new(fig03):
+    sc = fig03.updated({"propagation": {"integrator": "cvodes"}, "libration": {"alpha_deg": 10}})
+    assert sc.propagation.integrator == "cvodes"
+    assert sc.libration.alpha_rad == pytest.approx(math.radians(10.0))
+    assert sc.propagation.duration_s == fig03.propagation.duration_s
+
+
+def test_bad_override_rejected_with_file_and_key(fig03):
+    with pytest.raises(ScenarioError) as info:
+        fig03.updated({"satellites": {"m1_kg": -1.0}})
+    assert str(info.value) == f"{fig03.source}: [satellites] m1_kg = -1.0: must be > 0"
+
+
+def test_override_unknown_key_lists_valid_keys(fig03):
+    with pytest.raises(ScenarioError) as info:
+        fig03.updated({"propagation": {"duraton_s": 5.0}})
+    message = str(info.value)
+    assert message.startswith(fig03.source)
+    assert "unknown key [propagation] duraton_s; valid keys: cvodes_method, duration_orbits," in message
+
+
+def test_override_output_step_checked_against_new_duration(fig03):
+    with pytest.raises(ScenarioError, match=r"\[propagation\] output_step_s = 10.0: must be <="):
+        fig03.updated({"propagation": {"duration_s": 5.0}})
+
+
+def test_load_scenario_with_overrides():
+    path = SCENARIO_DIR / "fig04_alpha20.toml"
+    sc = load_scenario(path, {"propagation": {"duration_s": 3600.0, "rtol": 1e-8}})
+    assert sc.propagation.duration_s == 3600.0 and sc.propagation.rtol == 1e-8
+    with pytest.raises(ScenarioError, match=r"fig04_alpha20.toml: \[propagation\] rtol = 0.0"):
+        load_scenario(path, {"propagation": {"rtol": 0.0}})
+
+
+def test_updated_requires_a_mapping(fig03):
+    with pytest.raises(ScenarioError, match="overrides must be a table"):
+        fig03.updated(["propagation.duration_s=1"])
+
+
+@pytest.mark.parametrize(
+    ("text", "expected"),
+    [
+        ("propagation.duration_s=3600", {"propagation": {"duration_s": 3600}}),
+        ("propagation.rtol = 1e-9", {"propagation": {"rtol": 1e-9}}),
+        ("propagation.integrator=cvodes", {"propagation": {"integrator": "cvodes"}}),
+        ("forces.gravity=point-mass", {"forces": {"gravity": "point-mass"}}),
+        ('name="my case"', {"name": "my case"}),
+        ("orbit.epoch_utc=2004-08-16T12:00:00", {"orbit": {"epoch_utc": "2004-08-16T12:00:00"}}),
+        ("satellites.m1_kg=true", {"satellites": {"m1_kg": True}}),
+    ],
+)
+def test_parse_override(text, expected):
+    assert parse_override(text) == expected
+
+
+@pytest.mark.parametrize(
+    "text",
+    ["propagation.duration_s", "=3", "propagation..duration_s=1", "propagation.duration_s=",
+     "a b.c=1", "name=my case", "x.y=[1, 2", "x.y=1\nz=2"],
+)
+def test_parse_override_bad_syntax(text):
+    with pytest.raises(ScenarioError) as info:
+        parse_override(text)
+    assert str(info.value).startswith("override ")
+    assert "\n" not in str(info.value)
+
+
+def test_parse_override_feeds_updated(fig03):
+    sc = fig03.updated(parse_override("propagation.duration_s=600"))
+    assert sc.propagation.duration_s == 600.0
+    with pytest.raises(ScenarioError, match=r"\[propagation\] layout = \"rel\": must be one of"):
+        fig03.updated(parse_override("propagation.layout=rel"))

@@ -1,0 +1,30 @@
+"""tether_ocp: dynamics and optimal control of short tethered satellite systems.
+
+Quick use::
+
+    import tether_ocp
+    scenario = tether_ocp.load_scenario("scenarios/fig03_baseline_400km.toml")
+    trajectory = tether_ocp.simulate(scenario)
+    print(trajectory.summary())
+"""
+
+from tether_ocp.integration import IntegrationError
+from tether_ocp.model import TetherModel
+from tether_ocp.scenario import Scenario, ScenarioError, load_scenario, scenario_from_dict
+from tether_ocp.simulation import SlackTetherError, build_model, initial_state, simulate
+from tether_ocp.trajectory import COLUMNS, Trajectory
+
+__all__ = [
+    "COLUMNS",
+    "IntegrationError",
+    "Scenario",
+    "ScenarioError",
+    "SlackTetherError",
+    "TetherModel",
+    "Trajectory",
+    "build_model",
+    "initial_state",
+    "load_scenario",
+    "scenario_from_dict",
+    "simulate",
+]

@@ -1,0 +1,24 @@
+"""The interface every force model implements."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Protocol
+
+import casadi as ca
+
+from tether_ocp.parameters import Parameter
+
+
+class Force(Protocol):
+    """A force per unit mass acting on one satellite."""
+
+    parameters: tuple[Parameter, ...]
+
+    def acceleration(self, r: ca.SX, v: ca.SX, t: ca.SX, p: Mapping[str, ca.SX]) -> ca.SX:
+        """Acceleration (3,) in m/s^2 in the inertial frame."""
+        ...
+
+    def potential(self, r: ca.SX, t: ca.SX, p: Mapping[str, ca.SX]) -> ca.SX | None:
+        """Potential energy per unit mass (J/kg) if the force is conservative, else None."""
+        ...

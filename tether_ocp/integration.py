@@ -1,0 +1,182 @@
+"""Numerical integration of the model with SUNDIALS through CasADi.
+
+``idas`` integrates the index-1 DAE (tension as algebraic variable); ``cvodes``
+the ODE with the tension eliminated (Adams, like the paper's ode113, or BDF).
+
+SUNDIALS controls component i to ``rtol |y_i| + atol``. The state mixes 7e6 m
+positions with a 10 m tether, so both integrators work on nondimensional states
+y = x / s with a scale s per component (position ~|r|, velocity ~|v|, tether ~L,
+tether rate ~L max(n, |d'|/L)) and atol = rtol on y; the tension is scaled by its
+initial value and, for IDAS, left out of the error test (``suppress_algebraic``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from tether_ocp.model import TetherModel
+
+_TENSION_ATOL = 1.0  # scaled tension; IDAS leaves it out of the error test anyway
+INTEGRATORS = ("idas", "cvodes")
+CVODES_METHODS = ("adams", "bdf")
+
+
+class IntegrationError(RuntimeError):
+    """SUNDIALS failed (too much work, step size underflow, ...)."""
+
+
+@dataclass(frozen=True)
+class IntegratorSettings:
+    """Choice and tolerances of the integrator.
+
+    Parameters
+    ----------
+    method : ``"idas"`` (DAE) or ``"cvodes"`` (ODE).
+    rtol : relative tolerance; the absolute tolerance is rtol times each state's scale.
+    cvodes_method : ``"adams"`` or ``"bdf"`` (CVODES only).
+    max_num_steps : step limit per output interval.
+    """
+
+    method: str = "idas"
+    rtol: float = 1e-12
+    cvodes_method: str = "adams"
+    max_num_steps: int = 100_000
+
+    def __post_init__(self):
+        if self.method not in INTEGRATORS:
+            raise ValueError(f"unknown integrator {self.method!r}; valid: {', '.join(INTEGRATORS)}")
+        if self.cvodes_method not in CVODES_METHODS:
+            raise ValueError(
+                f"unknown cvodes_method {self.cvodes_method!r}; valid: {', '.join(CVODES_METHODS)}"
+            )
+        if not 0 < self.rtol < 1:
+            raise ValueError(f"rtol = {self.rtol} must be in (0, 1)")
+
+
+@dataclass(frozen=True)
+class Scaling:
+    """Scales that make the integrated variables O(1).
+
+    states : (12,) scale of each state, in its SI unit.
+    tension_N : scale of the tension (its initial value), N.
+    constraint : scale of the acceleration-level constraint residual, m^2/s^2
+        (its sensitivity to T times ``tension_N``).
+    """
+
+    states: np.ndarray
+    tension_N: float
+    constraint: float
+
+    @classmethod
+    def at_initial_state(cls, model: TetherModel, x0: np.ndarray, p: np.ndarray) -> "Scaling":
+        y0 = np.asarray(model.to_relative(x0, p)).ravel()
+        r_cm, v_cm, d, d_dot = y0[0:3], y0[3:6], y0[6:9], y0[9:12]
+        length = np.linalg.norm(d)
+        if model.layout == "relative":
+            orbit_rate = np.linalg.norm(np.cross(r_cm, v_cm)) / np.dot(r_cm, r_cm)
+            blocks = (np.linalg.norm(r_cm), np.linalg.norm(v_cm), length,
+                      length * max(orbit_rate, np.linalg.norm(d_dot) / length))
+        else:
+            x = np.asarray(x0, dtype=float).ravel()
+            blocks = tuple(np.linalg.norm(x[i:i + 3]) for i in (0, 3, 6, 9))
+        tension = abs(float(model.tension(0.0, x0, p)))
+        slope = abs(float(model.constraint_slope(0.0, x0, p)))
+        return cls(np.repeat(blocks, 3), tension, slope * tension)
+
+
+class GridIntegrator:
+    """Integrates the model from t = 0 over a fixed output grid.
+
+    Parameters
+    ----------
+    model, settings : the model and the integrator choice.
+    grid : output times (s), starting at 0.
+    scaling : variable scales, usually ``Scaling.at_initial_state``.
+    """
+
+    def __init__(self, model: TetherModel, settings: IntegratorSettings,
+                 grid: np.ndarray, scaling: Scaling):
+        self.model, self.settings, self.scaling = model, settings, scaling
+        self.grid = np.asarray(grid, dtype=float)
+        self._function = _build(model, settings, scaling, list(self.grid[1:]), timed=False)
+        self.stats: dict = {}
+
+    def __call__(self, x0: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """States (len(grid), 12) in SI units; raises IntegrationError on failure."""
+        out = _call(self._function, self.model, self.scaling, x0, p, 0.0, p)
+        self.stats = self._function.stats()
+        states = np.asarray(out["xf"]).T * self.scaling.states
+        return np.vstack([np.asarray(x0, dtype=float).ravel(), states])
+
+
+class Stepper:
+    """Advances a state from any time t0 by any h (s) with the same settings.
+
+    Used to locate events between outputs without IDAS/CVODES root finding.
+    """
+
+    def __init__(self, model: TetherModel, settings: IntegratorSettings, scaling: Scaling):
+        self.model, self.scaling = model, scaling
+        self._function = _build(model, settings, scaling, [1.0], timed=True)
+
+    def __call__(self, x0: np.ndarray, p: np.ndarray, t0: float, h: float) -> np.ndarray:
+        """State (12,) at t0 + h."""
+        if h == 0.0:
+            return np.asarray(x0, dtype=float).ravel()
+        out = _call(self._function, self.model, self.scaling, x0, p, t0,
+                    np.concatenate([p, [t0, h]]))
+        return np.asarray(out["xf"]).ravel() * self.scaling.states
+
+
+def _build(model: TetherModel, settings: IntegratorSettings, scaling: Scaling,
+           out_grid: list[float], timed: bool) -> ca.Function:
+    """CasADi integrator on the scaled variables; if ``timed``, t = t0 + h tau, tau in [0, 1]."""
+    s = scaling.states
+    y = ca.SX.sym("y", 12)
+    zeta = ca.SX.sym("zeta")
+    p = model.params.symbol
+    if timed:
+        t0, h, tau = ca.SX.sym("t0"), ca.SX.sym("h"), ca.SX.sym("tau")
+        t_of, dt_dtau, p_all = t0 + h * tau, h, ca.vertcat(p, t0, h)
+    else:
+        tau = ca.SX.sym("t")
+        t_of, dt_dtau, p_all = tau, 1.0, p
+    old = ca.vertcat(model.t, model.x, model.z)
+    new = ca.vertcat(t_of, s * y, scaling.tension_N * zeta)
+    opts = {"reltol": settings.rtol, "max_num_steps": settings.max_num_steps}
+    if settings.method == "idas":
+        dae = {"x": y, "z": zeta, "p": p_all, "t": tau,
+               "ode": dt_dtau * ca.substitute(model.xdot, old, new) / s,
+               "alg": ca.substitute(model.alg, old, new) / scaling.constraint}
+        opts.update({"abstolv": [settings.rtol] * 12 + [_TENSION_ATOL], "suppress_algebraic": True,
+                     "calc_ic": True})
+        return ca.integrator("tether_idas", "idas", dae, 0.0, out_grid, opts)
+    dae = {"x": y, "p": p_all, "t": tau,
+           "ode": dt_dtau * ca.substitute(model.ode_expr, old[:13], new[:13]) / s}
+    opts.update({"abstol": settings.rtol, "linear_multistep_method": settings.cvodes_method,
+                 "nonlinear_solver_iteration":
+                     "newton"})
+    return ca.integrator("tether_cvodes", "cvodes", dae, 0.0, out_grid, opts)
+
+
+def _call(function: ca.Function, model: TetherModel, scaling: Scaling,
+          x0: np.ndarray, p: np.ndarray, t0: float, p_all: np.ndarray) -> dict:
+    """Run a scaled integrator from the SI state x0 at t0 (consistent IDAS tension)."""
+    x0 = np.asarray(x0, dtype=float).ravel()
+    args = {"x0": x0 / scaling.states, "p": p_all}
+    if function.name() == "tether_idas":
+        args["z0"] = float(model.tension(t0, x0, p)) / scaling.tension_N
+    try:
+        return function(**args)
+    except RuntimeError as err:
+        raise IntegrationError(_sundials_reason(str(err))) from None
+
+
+def _sundials_reason(message: str) -> str:
+    for line in message.splitlines():
+        if "IDA_" in line or "CV_" in line:
+            return f"integration failed: {line.strip()}"
+    return "integration failed: " + message.strip().splitlines()[-1]

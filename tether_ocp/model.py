@@ -1,0 +1,179 @@
+"""The symbolic model of the tethered pair: index-reduced DAE and its ODE form.
+
+Two point masses m1, m2 joined by a rigid, massless tether of prescribed length
+L(t) (AIAA 2004-5311 eqs 2-19; DESIGN.md "The model"):
+
+    m1 r1'' = F1 + T d / L,    m2 r2'' = F2 - T d / L,    d = r2 - r1,
+
+with the tension T the algebraic variable and the acceleration-level constraint
+(obtained here by differentiating 1/2 (d.d - L^2) = 0 twice, symbolically) the
+algebraic equation. It is linear in T, so eliminating T gives eq 19 and the ODE.
+
+State layouts (12 differential states):
+    ``relative``   x = (r_cm, v_cm, d, d')  -- the default, well conditioned;
+    ``satellites`` x = (r1, v1, r2, v2)     -- the paper's layout.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+import casadi as ca
+
+from tether_ocp.forces.base import Force
+from tether_ocp.length import LengthProfile
+from tether_ocp.parameters import Parameter, ParameterSet
+
+LAYOUTS = ("relative", "satellites")
+
+class TetherModel:
+    """Symbolic DAE of the pair, built once and shared by every numerical layer.
+
+    Parameters
+    ----------
+    m1_kg, m2_kg : satellite masses (kg), the nominal values of parameters
+        ``m1_kg`` and ``m2_kg``.
+    forces1, forces2 : forces acting on satellite 1 and 2 (summed).
+    length : the prescribed tether length profile L(t).
+    layout : ``"relative"`` or ``"satellites"`` (see module docstring).
+
+    Attributes
+    ----------
+    t, x, z : SX symbols for time (s), the 12 differential states and the tension (N).
+    params : the declared parameters and their symbol vector ``params.symbol``.
+    xdot : state derivative as a function of (t, x, z, p).
+    alg : acceleration-level constraint residual (m^2/s^2), linear in z.
+    tension_expr : T solved from ``alg`` = 0, a function of (t, x, p).
+    constraint_position, constraint_velocity : 1/2 (d.d - L^2) and d.d' - L L'.
+    """
+
+    def __init__(
+        self,
+        m1_kg: float,
+        m2_kg: float,
+        forces1: Sequence[Force],
+        forces2: Sequence[Force],
+        length: LengthProfile,
+        layout: str = "relative",
+    ):
+        if layout not in LAYOUTS:
+            raise ValueError(f"unknown layout {layout!r}; valid: {', '.join(LAYOUTS)}")
+        self.layout = layout
+        self.forces1 = tuple(forces1)
+        self.forces2 = tuple(forces2)
+        masses = (
+            Parameter("m1_kg", float(m1_kg), "kg", "mass of satellite 1 (below at equilibrium)"),
+            Parameter("m2_kg", float(m2_kg), "kg", "mass of satellite 2 (above at equilibrium)"),
+        )
+        declared = [*masses, *length.parameters]
+        for force in (*self.forces1, *self.forces2):
+            declared.extend(force.parameters)
+        self.params = ParameterSet(declared)
+        p = self.params.symbols
+
+        self.t = ca.SX.sym("t")
+        self.x = ca.SX.sym("x", 12)
+        self.z = ca.SX.sym("T")
+        t, x, tension = self.t, self.x, self.z
+        m1, m2 = p["m1_kg"], p["m2_kg"]
+        m = m1 + m2
+
+        self.length_expr = length.length(t, p)
+        length_rate = ca.jacobian(self.length_expr, t)
+        if layout == "relative":
+            d, d_dot = x[6:9], x[9:12]  # the tether vector is a state: no cancellation
+            r1, v1, r2, v2 = _relative_to_satellites(x, m2 / m)
+        else:
+            r1, v1, r2, v2 = x[0:3], x[3:6], x[6:9], x[9:12]
+            d, d_dot = r2 - r1, v2 - v1
+        a1 = self._sum_accelerations(self.forces1, r1, v1, t, p)
+        a2 = self._sum_accelerations(self.forces2, r2, v2, t, p)
+        pull = tension * d / self.length_expr  # tether force on m1, N
+        if layout == "relative":
+            # The centre-of-mass equation has no T (the tether is internal), and the
+            # relative one adds the tension to the small gravity difference only.
+            self.xdot = ca.vertcat(
+                x[3:6], (m1 * a1 + m2 * a2) / m, d_dot, (a2 - a1) - pull * (1 / m1 + 1 / m2)
+            )
+        else:
+            self.xdot = ca.vertcat(v1, a1 + pull / m1, v2, a2 - pull / m2)
+
+        self.constraint_position = 0.5 * (ca.dot(d, d) - self.length_expr**2)
+        self.constraint_velocity = self._time_derivative(self.constraint_position)
+        self.alg = self._time_derivative(self.constraint_velocity)
+
+        slope = ca.jacobian(self.alg, tension)  # -|d|^2/(L m mu (1-mu)), never 0 for L > 0
+        self.tension_expr = -ca.substitute(self.alg, tension, 0) / slope
+        self.ode_expr = ca.substitute(self.xdot, tension, self.tension_expr)
+
+        tp = [self.t, self.x, self.params.symbol]
+        names = ["t", "x", "p"]
+        self.constraint_slope = ca.Function("constraint_slope", tp, [slope], names, ["dalg_dT"])
+        self.tension = ca.Function("tension", tp, [self.tension_expr], names, ["T"])
+        self.ode = ca.Function("ode", tp, [self.ode_expr], names, ["xdot"])
+        self.length = ca.Function(
+            "length", [self.t, self.params.symbol],
+            [self.length_expr, length_rate], ["t", "p"], ["L", "Ldot"],
+        )
+        self.constraint_errors = ca.Function(
+            "constraint_errors", tp,
+            [ca.norm_2(d) - self.length_expr,
+             self.constraint_velocity / self.length_expr],
+            names, ["length_error", "rate_error"],
+        )
+        xp, xn = [self.x, self.params.symbol], ["x", "p"]
+        self.to_satellites = ca.Function(
+            "to_satellites", xp, [ca.vertcat(r1, v1, r2, v2)], xn, ["s"]
+        )
+        self.to_relative = ca.Function(
+            "to_relative", xp,
+            [ca.vertcat((m1 * r1 + m2 * r2) / m, (m1 * v1 + m2 * v2) / m, d, d_dot)],
+            xn, ["y"],
+        )
+        y = self.x  # read as (r_cm, v_cm, d, d')
+        self.from_relative = ca.Function(
+            "from_relative", xp,
+            [y if layout == "relative" else ca.vertcat(*_relative_to_satellites(y, m2 / m))],
+            ["y", "p"], ["x"],
+        )
+        self.cm_acceleration = ca.Function(
+            "cm_acceleration", tp, [(m1 * a1 + m2 * a2) / m], names, ["a_cm"]
+        )
+        potentials = [self._potential(self.forces1, r1, t, p), self._potential(self.forces2, r2, t, p)]
+        self.central_forces_only = all(
+            getattr(force, "central", False) for force in (*self.forces1, *self.forces2)
+        )
+        self.conservative = all(u is not None for u in potentials) and not ca.depends_on(
+            self.length_expr, t
+        )
+        self.potential_energy = (
+            ca.Function("potential_energy", tp, [m1 * potentials[0] + m2 * potentials[1]], names, ["U"])
+            if all(u is not None for u in potentials) else None
+        )
+
+    # ----------------------------------------------------------------- helpers
+    def _time_derivative(self, expr: ca.SX) -> ca.SX:
+        """Total time derivative of expr(t, x) along the DAE's xdot."""
+        return ca.jtimes(expr, self.x, self.xdot) + ca.jacobian(expr, self.t)
+
+    @staticmethod
+    def _sum_accelerations(forces, r, v, t, p) -> ca.SX:
+        total = ca.SX.zeros(3)
+        for force in forces:
+            total += force.acceleration(r, v, t, p)
+        return total
+
+    @staticmethod
+    def _potential(forces, r, t, p):
+        total = 0
+        for force in forces:
+            u = force.potential(r, t, p)
+            if u is None:
+                return None
+            total += u
+        return total
+
+
+def _relative_to_satellites(y, mu):
+    """(r1, v1, r2, v2) from y = (r_cm, v_cm, d, d'), mu = m2/m."""
+    r_cm, v_cm, d, d_dot = y[0:3], y[3:6], y[6:9], y[9:12]
+    return r_cm - mu * d, v_cm - mu * d_dot, r_cm + (1 - mu) * d, v_cm + (1 - mu) * d_dot

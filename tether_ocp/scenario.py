@@ -1,0 +1,605 @@
+"""TOML scenario files: parsed, validated and converted to SI units before anything is built.
+
+A scenario names the two satellites, the tether, the centre of mass's orbit, the initial
+libration, the force model and the propagation settings. TOML keys carry their unit in the
+name (``altitude_km``, ``alpha_deg``); the dataclasses here store SI units (m, s, rad).
+Every rule violation raises :class:`ScenarioError` with one line naming the source, the key
+(``[table] key``), the offending value and the rule.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+import re
+import tomllib
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from datetime import date, datetime, time, timezone
+from os import PathLike
+from typing import Any
+
+from tether_ocp.constants import GM_EARTH_M3_S2, R_EARTH_M
+
+from tether_ocp.integration import CVODES_METHODS as VALID_CVODES_METHODS
+from tether_ocp.integration import INTEGRATORS as VALID_INTEGRATORS
+from tether_ocp.model import LAYOUTS as VALID_LAYOUTS
+
+VALID_GRAVITY = ("point-mass",)
+VALID_ON_SLACK = ("stop", "continue")
+
+
+class ScenarioError(ValueError):
+    """A scenario file or dictionary breaks a rule; the message is one line."""
+
+
+# --------------------------------------------------------------------------- dataclasses
+
+
+@dataclass(frozen=True)
+class Satellites:
+    """Masses of the two satellites.
+
+    Attributes
+    ----------
+    m1_kg, m2_kg : float
+        Masses of satellite 1 and 2 (the tether runs from 1 to 2), kg.
+    """
+
+    m1_kg: float
+    m2_kg: float
+
+
+@dataclass(frozen=True)
+class Tether:
+    """The tether.
+
+    Attributes
+    ----------
+    length_m : float
+        Nominal (initial) length, m.
+    """
+
+    length_m: float
+
+
+@dataclass(frozen=True)
+class Orbit:
+    """Osculating Keplerian elements of the centre of mass at the epoch.
+
+    Attributes
+    ----------
+    epoch_utc : str
+        The epoch as written in the scenario (ISO 8601, UTC).
+    epoch : datetime
+        The epoch as a naive datetime in UTC.
+    semi_major_axis_m : float
+        Semi-major axis, m.
+    eccentricity : float
+        Eccentricity, in [0, 1).
+    inclination_rad, raan_rad, arg_perigee_rad, true_anomaly_rad : float
+        Inclination, right ascension of the ascending node, argument of perigee and true
+        anomaly, rad.
+    """
+
+    epoch_utc: str
+    epoch: datetime
+    semi_major_axis_m: float
+    eccentricity: float
+    inclination_rad: float
+    raan_rad: float
+    arg_perigee_rad: float
+    true_anomaly_rad: float
+
+
+@dataclass(frozen=True)
+class Libration:
+    """Initial libration of the tether in the centre of mass's local frame (DESIGN.md).
+
+    Attributes
+    ----------
+    alpha_rad, beta_rad : float
+        In-plane and out-of-plane angles, rad.
+    alpha_dot_rad_s, beta_dot_rad_s : float
+        Their rates relative to the rotating local frame, rad/s.
+    """
+
+    alpha_rad: float
+    beta_rad: float
+    alpha_dot_rad_s: float
+    beta_dot_rad_s: float
+
+
+@dataclass(frozen=True)
+class Forces:
+    """Force model selection.
+
+    Attributes
+    ----------
+    gravity : str
+        Gravity model, one of ``VALID_GRAVITY``.
+    """
+
+    gravity: str
+
+
+@dataclass(frozen=True)
+class Propagation:
+    """Propagation settings.
+
+    Attributes
+    ----------
+    duration_s : float
+        Propagated time span, s.
+    output_step_s : float
+        Spacing of the output samples, s.
+    integrator : str
+        ``"idas"`` (DAE with the tension as algebraic state) or ``"cvodes"`` (ODE).
+    cvodes_method : str
+        ``"adams"`` or ``"bdf"``; used by CVODES only.
+    rtol : float
+        Relative tolerance of the integrator, dimensionless.
+    on_slack : str
+        ``"stop"`` or ``"continue"`` when the tension goes negative.
+    layout : str
+        State layout: ``"relative"`` (centre of mass and tether vector) or
+        ``"satellites"`` (r1, v1, r2, v2).
+    """
+
+    duration_s: float
+    output_step_s: float
+    integrator: str
+    cvodes_method: str
+    rtol: float
+    on_slack: str
+    layout: str
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario in SI units.
+
+    Attributes
+    ----------
+    name, description : str
+        Identifier and free-text description.
+    satellites, tether, orbit, libration, forces, propagation
+        The validated tables, SI units.
+    source : str
+        Where the scenario came from (file path or ``"<dict>"``), used in error messages.
+    raw : dict
+        The validated input in TOML units, defaults filled in and numbers as floats;
+        treat it as read-only.
+    """
+
+    name: str
+    description: str
+    satellites: Satellites
+    tether: Tether
+    orbit: Orbit
+    libration: Libration
+    forces: Forces
+    propagation: Propagation
+    source: str
+    raw: dict = field(repr=False)
+
+    def updated(self, changes: Mapping) -> Scenario:
+        """Return the scenario with ``changes`` deep-merged into ``raw`` and re-validated.
+
+        Parameters
+        ----------
+        changes : Mapping
+            Nested dict in TOML units, e.g. ``{"propagation": {"duration_s": 3600.0}}``.
+            Naming one key of a mutually exclusive pair (``altitude_km`` /
+            ``semi_major_axis_km``, ``duration_s`` / ``duration_orbits``) drops the other.
+
+        Returns
+        -------
+        Scenario
+            A new scenario; ``self`` is unchanged.
+
+        Raises
+        ------
+        ScenarioError
+            If the merged scenario breaks a rule.
+        """
+        if not isinstance(changes, Mapping):
+            raise ScenarioError(f"{self.source}: overrides must be a table, got {_fmt(changes)}")
+        merged = copy.deepcopy(self.raw)
+        for table, pair in _EXCLUSIVE:
+            given = changes.get(table)
+            if isinstance(given, Mapping) and sum(key in given for key in pair) == 1:
+                merged[table] = {k: v for k, v in merged[table].items() if k not in pair}
+        return scenario_from_dict(_deep_merge(merged, changes), self.source)
+
+
+# --------------------------------------------------------------------------- schema
+
+_Check = Callable[[Any], "str | None"]
+
+
+@dataclass(frozen=True)
+class _Key:
+    """Spec of one key: its type (float or str), whether required, default and range check."""
+
+    kind: type
+    required: bool = False
+    default: Any = None  # None with required=False: may be absent (exclusive pairs)
+    check: _Check | None = None
+
+
+@dataclass(frozen=True)
+class _Table:
+    """Spec of one table: its keys, whether required, and pairs of which exactly one is given."""
+
+    keys: Mapping[str, _Key]
+    required: bool = False
+    exactly_one: tuple[tuple[str, str], ...] = ()
+
+
+def _positive(value: float) -> str | None:
+    return None if value > 0 else "must be > 0"
+
+
+def _within(lo: float, hi: float, *, lo_open: bool = False, hi_open: bool = False) -> _Check:
+    def check(value: float) -> str | None:
+        ok_lo = value > lo if lo_open else value >= lo
+        ok_hi = value < hi if hi_open else value <= hi
+        if ok_lo and ok_hi:
+            return None
+        return f"must be in {'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}"
+
+    return check
+
+
+def _one_of(options: tuple[str, ...]) -> _Check:
+    def check(value: str) -> str | None:
+        return None if value in options else "must be one of " + ", ".join(map(json.dumps, options))
+
+    return check
+
+
+def _non_empty(value: str) -> str | None:
+    return None if value.strip() else "must not be empty"
+
+
+def _parse_epoch(text: str) -> datetime:
+    """Parse an ISO 8601 date-time into a naive UTC datetime (raises ValueError)."""
+    epoch = datetime.fromisoformat(text)
+    if epoch.tzinfo is not None:
+        epoch = epoch.astimezone(timezone.utc).replace(tzinfo=None)
+    return epoch
+
+
+def _epoch_check(value: str) -> str | None:
+    try:
+        _parse_epoch(value)
+    except ValueError as exc:
+        return f"must be an ISO 8601 date-time such as \"2004-08-16T00:00:00\" ({exc})"
+    return None
+
+
+_ZERO = _Key(float, default=0.0)
+
+_TOP_KEYS = {
+    "name": _Key(str, required=True, check=_non_empty),
+    "description": _Key(str, default=""),
+}
+
+_TABLES: dict[str, _Table] = {
+    "satellites": _Table(
+        {"m1_kg": _Key(float, True, check=_positive), "m2_kg": _Key(float, True, check=_positive)},
+        required=True,
+    ),
+    "tether": _Table({"length_m": _Key(float, True, check=_positive)}, required=True),
+    "orbit": _Table(
+        {
+            "epoch_utc": _Key(str, True, check=_epoch_check),
+            "altitude_km": _Key(float),
+            "semi_major_axis_km": _Key(float, check=_positive),
+            "eccentricity": _Key(float, default=0.0, check=_within(0.0, 1.0, hi_open=True)),
+            "inclination_deg": _Key(float, True, check=_within(0.0, 180.0)),
+            "raan_deg": _ZERO,
+            "arg_perigee_deg": _ZERO,
+            "true_anomaly_deg": _ZERO,
+        },
+        required=True,
+        exactly_one=(("altitude_km", "semi_major_axis_km"),),
+    ),
+    "libration": _Table(
+        {
+            "alpha_deg": _ZERO,
+            "beta_deg": _Key(float, default=0.0, check=_within(-90.0, 90.0)),
+            "alpha_dot_rad_s": _ZERO,
+            "beta_dot_rad_s": _ZERO,
+        }
+    ),
+    "forces": _Table({"gravity": _Key(str, default="point-mass", check=_one_of(VALID_GRAVITY))}),
+    "propagation": _Table(
+        {
+            "duration_s": _Key(float, check=_positive),
+            "duration_orbits": _Key(float, check=_positive),
+            "output_step_s": _Key(float, True, check=_positive),
+            "integrator": _Key(str, default="idas", check=_one_of(VALID_INTEGRATORS)),
+            "cvodes_method": _Key(str, default="adams", check=_one_of(VALID_CVODES_METHODS)),
+            "rtol": _Key(float, default=1e-12, check=_within(0.0, 1.0, lo_open=True, hi_open=True)),
+            "on_slack": _Key(str, default="stop", check=_one_of(VALID_ON_SLACK)),
+            "layout": _Key(str, default="relative", check=_one_of(VALID_LAYOUTS)),
+        },
+        required=True,
+        exactly_one=(("duration_s", "duration_orbits"),),
+    ),
+}
+
+_BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")
+_BARE_WORD = re.compile(r"[^\s\"'=\[\]{},#]+")
+
+_EXCLUSIVE = tuple((name, pair) for name, table in _TABLES.items() for pair in table.exactly_one)
+
+
+# --------------------------------------------------------------------------- validation
+
+
+def _fmt(value: Any) -> str:
+    """Format a value for a one-line message, TOML style where it matters."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return json.dumps(value)
+    if isinstance(value, (datetime, date, time)):
+        return value.isoformat()
+    return repr(value)
+
+
+def _label(table: str, key: Any) -> str:
+    shown = key if isinstance(key, str) and _BARE_KEY.fullmatch(key) else json.dumps(str(key))
+    return f"[{table}] {shown}" if table else shown
+
+
+def _error(source: str, table: str, key: str, value: Any, rule: str) -> ScenarioError:
+    return ScenarioError(f"{source}: {_label(table, key)} = {_fmt(value)}: {rule}")
+
+
+def _coerce(source: str, table: str, key: str, spec: _Key, value: Any) -> Any:
+    """Check the type, finiteness and range of one value; return it normalised."""
+    if spec.kind is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise _error(source, table, key, value, "must be a number")
+        value = float(value)
+        if not math.isfinite(value):
+            raise _error(source, table, key, value, "must be a finite number")
+    elif not isinstance(value, str):
+        hint = " (quote it)" if isinstance(value, (datetime, date, time)) else ""
+        raise _error(source, table, key, value, "must be a string" + hint)
+    rule = spec.check(value) if spec.check else None
+    if rule:
+        raise _error(source, table, key, value, rule)
+    return value
+
+
+def _validate_keys(
+    source: str, table: str, data: Mapping, specs: Mapping[str, _Key], extra: tuple[str, ...] = ()
+) -> dict:
+    """Validate the plain keys of one table (``extra`` names sub-tables handled elsewhere)."""
+    valid = set(specs) | set(extra)
+    for key in data:
+        if key not in valid:
+            raise ScenarioError(
+                f"{source}: unknown key {_label(table, key)}; valid keys: {', '.join(sorted(valid))}"
+            )
+    out = {}
+    for key, spec in specs.items():
+        if key in data:
+            out[key] = _coerce(source, table, key, spec, data[key])
+        elif spec.required:
+            raise ScenarioError(f"{source}: missing required key {_label(table, key)}")
+        elif spec.default is not None:
+            out[key] = spec.default
+    return out
+
+
+def _validate(data: Mapping, source: str) -> dict:
+    """Validate every table and key; return the normalised raw dict (TOML units)."""
+    raw = _validate_keys(source, "", data, _TOP_KEYS, extra=tuple(_TABLES))
+    for name, spec in _TABLES.items():
+        given = data.get(name, {})
+        if name not in data:
+            if spec.required:
+                raise ScenarioError(
+                    f"{source}: missing required table [{name}] (keys: {', '.join(spec.keys)})"
+                )
+        if not isinstance(given, Mapping):
+            raise _error(source, "", name, given, "must be a table")
+        raw[name] = _validate_keys(source, name, given, spec.keys)
+        for first, second in spec.exactly_one:
+            table = raw[name]
+            if first in table and second in table:
+                raise ScenarioError(
+                    f"{source}: [{name}] {first} = {_fmt(table[first])} and [{name}] {second} = "
+                    f"{_fmt(table[second])}: give only one of them"
+                )
+            if first not in table and second not in table:
+                raise ScenarioError(
+                    f"{source}: missing key [{name}] {first} or [{name}] {second}: give exactly one"
+                )
+    return raw
+
+
+def _build_orbit(raw: dict, source: str) -> Orbit:
+    if "altitude_km" in raw:
+        a_key = "altitude_km"
+        a_m = R_EARTH_M + raw["altitude_km"] * 1e3
+    else:
+        a_key = "semi_major_axis_km"
+        a_m = raw["semi_major_axis_km"] * 1e3
+    e = raw["eccentricity"]
+    perigee_alt_km = (a_m * (1.0 - e) - R_EARTH_M) / 1e3
+    if perigee_alt_km < 0.0:
+        raise ScenarioError(
+            f"{source}: [orbit] {a_key} = {_fmt(raw[a_key])} with [orbit] eccentricity = {_fmt(e)}: "
+            f"perigee altitude {perigee_alt_km:.3f} km is below the Earth's surface"
+        )
+    return Orbit(
+        epoch_utc=raw["epoch_utc"],
+        epoch=_parse_epoch(raw["epoch_utc"]),
+        semi_major_axis_m=a_m,
+        eccentricity=e,
+        inclination_rad=math.radians(raw["inclination_deg"]),
+        raan_rad=math.radians(raw["raan_deg"]),
+        arg_perigee_rad=math.radians(raw["arg_perigee_deg"]),
+        true_anomaly_rad=math.radians(raw["true_anomaly_deg"]),
+    )
+
+
+def _build_propagation(raw: dict, semi_major_axis_m: float, source: str) -> Propagation:
+    if "duration_s" in raw:
+        duration_s = raw["duration_s"]
+    else:
+        period_s = 2.0 * math.pi * math.sqrt(semi_major_axis_m**3 / GM_EARTH_M3_S2)
+        duration_s = raw["duration_orbits"] * period_s
+    if raw["output_step_s"] > duration_s:
+        rule = f"must be <= the duration ({duration_s:.6g} s)"
+        raise _error(source, "propagation", "output_step_s", raw["output_step_s"], rule)
+    return Propagation(
+        duration_s=duration_s,
+        output_step_s=raw["output_step_s"],
+        integrator=raw["integrator"],
+        cvodes_method=raw["cvodes_method"],
+        rtol=raw["rtol"],
+        on_slack=raw["on_slack"],
+        layout=raw["layout"],
+    )
+
+
+def _deep_merge(base: dict, changes: Mapping) -> dict:
+    """Merge ``changes`` into ``base`` (in place) table by table; return ``base``."""
+    for key, value in changes.items():
+        if isinstance(value, Mapping) and isinstance(base.get(key), dict):
+            _deep_merge(base[key], value)
+        else:
+            base[key] = value
+    return base
+
+
+# --------------------------------------------------------------------------- public API
+
+
+def scenario_from_dict(data: Mapping, source: str = "<dict>") -> Scenario:
+    """Validate a scenario given as a nested mapping (TOML units) and convert it to SI.
+
+    Parameters
+    ----------
+    data : Mapping
+        The scenario, with the same tables and keys as a TOML scenario file.
+    source : str
+        Name used in error messages (a file path, or ``"<dict>"``).
+
+    Returns
+    -------
+    Scenario
+
+    Raises
+    ------
+    ScenarioError
+        On the first broken rule: unknown or missing key, wrong type, value out of range.
+    """
+    if not isinstance(data, Mapping):
+        raise ScenarioError(f"{source}: a scenario must be a table, got {_fmt(data)}")
+    raw = _validate(data, source)
+    orbit = _build_orbit(raw["orbit"], source)
+    lib = raw["libration"]
+    return Scenario(
+        name=raw["name"],
+        description=raw["description"],
+        satellites=Satellites(raw["satellites"]["m1_kg"], raw["satellites"]["m2_kg"]),
+        tether=Tether(raw["tether"]["length_m"]),
+        orbit=orbit,
+        libration=Libration(
+            alpha_rad=math.radians(lib["alpha_deg"]),
+            beta_rad=math.radians(lib["beta_deg"]),
+            alpha_dot_rad_s=lib["alpha_dot_rad_s"],
+            beta_dot_rad_s=lib["beta_dot_rad_s"],
+        ),
+        forces=Forces(raw["forces"]["gravity"]),
+        propagation=_build_propagation(raw["propagation"], orbit.semi_major_axis_m, source),
+        source=source,
+        raw=raw,
+    )
+
+
+def load_scenario(path: str | PathLike, overrides: Mapping | None = None) -> Scenario:
+    """Read, validate and convert a TOML scenario file.
+
+    Parameters
+    ----------
+    path : str or PathLike
+        The TOML file.
+    overrides : Mapping, optional
+        Nested dict merged in with :meth:`Scenario.updated` (same rules as the file).
+
+    Returns
+    -------
+    Scenario
+
+    Raises
+    ------
+    ScenarioError
+        If the file cannot be read, is not valid TOML, or breaks a rule.
+    """
+    source = str(path)
+    try:
+        with open(path, "rb") as handle:
+            data = tomllib.load(handle)
+    except OSError as exc:
+        raise ScenarioError(f"{source}: cannot read scenario file: {exc.strerror or exc}") from exc
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(f"{source}: not a UTF-8 text file ({exc.reason})") from exc
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{source}: TOML syntax error: {exc}") from exc
+    scenario = scenario_from_dict(data, source)
+    return scenario if overrides is None else scenario.updated(overrides)
+
+
+def parse_override(text: str) -> dict:
+    """Turn a command-line override ``table.key=value`` into a nested dict.
+
+    The value is read as a TOML value (``3600``, ``1e-9``, ``"x"``, ``true``); a bare word
+    (``cvodes``) or a date-time (``2004-08-16T12:00:00``) is kept as a string.
+
+    Parameters
+    ----------
+    text : str
+        E.g. ``"propagation.duration_s=3600"``.
+
+    Returns
+    -------
+    dict
+        E.g. ``{"propagation": {"duration_s": 3600}}``.
+
+    Raises
+    ------
+    ScenarioError
+        If ``text`` is not ``dotted.key=value`` or the value cannot be read.
+    """
+    key, sep, value = text.partition("=")
+    parts = [part.strip() for part in key.split(".")]
+    value = value.strip()
+    if not sep or not value or not all(_BARE_KEY.fullmatch(part) for part in parts):
+        raise ScenarioError(
+            f"override {_fmt(text)}: expected key=value with a dotted key, "
+            "e.g. propagation.duration_s=3600"
+        )
+    try:
+        document = tomllib.loads(f"v = {value}")
+    except tomllib.TOMLDecodeError as exc:
+        if not _BARE_WORD.fullmatch(value):
+            raise ScenarioError(f"override {_fmt(text)}: cannot read the value: {exc}") from exc
+        parsed: Any = value
+    else:
+        if set(document) != {"v"}:
+            raise ScenarioError(f"override {_fmt(text)}: the value must be a single TOML value")
+        parsed = value if isinstance(document["v"], (datetime, date, time)) else document["v"]
+    for part in reversed(parts):
+        parsed = {part: parsed}
+    return parsed

@@ -1,0 +1,167 @@
+"""From a scenario to a trajectory: model assembly, initial state, propagation, slack.
+
+Slack is detected from the computed tension itself (not from SUNDIALS root
+finding, which CasADi 3.8's IDAS misses, casadi issue #4393): a sign change
+between two outputs is bracketed and located with Brent's method on restarted
+integrations from the earlier output, to ``SLACK_TIME_TOL_S``.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+import casadi as ca
+import numpy as np
+from scipy.optimize import brentq
+
+from tether_ocp.forces import PointMassGravity
+from tether_ocp.integration import GridIntegrator, IntegratorSettings, Scaling, Stepper
+from tether_ocp.length import ConstantLength
+from tether_ocp.libration import tether_vector
+from tether_ocp.model import TetherModel
+from tether_ocp.orbit import elements_to_state
+from tether_ocp.scenario import Scenario
+from tether_ocp.trajectory import Trajectory
+
+SLACK_TIME_TOL_S = 1e-5
+"""Accuracy (s) to which the time of a tension sign change is located."""
+
+
+class SlackTetherError(ValueError):
+    """The tether is slack (tension <= 0) at the initial state: nothing to propagate."""
+
+
+def build_model(scenario: Scenario) -> TetherModel:
+    """The symbolic model a scenario describes (forces, length profile, layout)."""
+    gravity = {"point-mass": PointMassGravity}[scenario.forces.gravity]()
+    return TetherModel(
+        scenario.satellites.m1_kg, scenario.satellites.m2_kg,
+        forces1=[gravity], forces2=[gravity],
+        length=ConstantLength(scenario.tether.length_m),
+        layout=scenario.propagation.layout,
+    )
+
+
+def initial_state(scenario: Scenario, model: TetherModel, p: np.ndarray) -> np.ndarray:
+    """State x0 (12,) in the model's layout from the orbit elements and libration.
+
+    The centre of mass takes the osculating elements (with the model's GM); the
+    tether follows DESIGN.md's conventions. The local frame's turn about r_hat
+    needs the centre of mass's acceleration, which depends weakly on d: it is
+    evaluated at the tether placed with the orbital rate alone, then d is rebuilt.
+    """
+    orbit, lib = scenario.orbit, scenario.libration
+    gm = p[model.params.names.index("gm_m3_s2")]
+    r_cm, v_cm = elements_to_state(
+        orbit.semi_major_axis_m, orbit.eccentricity, orbit.inclination_rad, orbit.raan_rad,
+        orbit.arg_perigee_rad, orbit.true_anomaly_rad, gm,
+    )
+    length, length_rate = (float(v) for v in model.length(0.0, p))
+    angles = (lib.alpha_rad, lib.beta_rad, lib.alpha_dot_rad_s, lib.beta_dot_rad_s)
+
+    def state(a_cm) -> np.ndarray:
+        d, d_dot = tether_vector(r_cm, v_cm, a_cm, length, length_rate, *angles)
+        return np.asarray(model.from_relative(ca.vertcat(r_cm, v_cm, d, d_dot), p)).ravel()
+
+    a_cm = model.cm_acceleration(0.0, state(ca.DM.zeros(3)), p)
+    return state(a_cm)
+
+
+def simulate(
+    scenario: Scenario,
+    *,
+    on_slack: str | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> Trajectory:
+    """Propagate a scenario and return its trajectory on the uniform output grid.
+
+    Parameters
+    ----------
+    scenario : the validated scenario (see :func:`tether_ocp.load_scenario`).
+    on_slack : ``"stop"`` or ``"continue"``; default: the scenario's setting.
+        With ``"stop"`` the trajectory ends at the first slack instant (its last
+        row, T = 0); with ``"continue"`` the rigid model carries on (T < 0 is then
+        a compressive force no real tether gives) and the slack time is reported.
+    progress : optional callback receiving one-line progress messages.
+
+    Raises
+    ------
+    SlackTetherError : the initial state already has tension <= 0.
+    tether_ocp.integration.IntegrationError : SUNDIALS failed.
+    """
+    say = progress or (lambda message: None)
+    prop = scenario.propagation
+    on_slack = on_slack or prop.on_slack
+    if on_slack not in ("stop", "continue"):
+        raise ValueError(f"on_slack = {on_slack!r}: must be 'stop' or 'continue'")
+
+    start = time.perf_counter()
+    model = build_model(scenario)
+    p = model.params.values()
+    x0 = initial_state(scenario, model, p)
+    tension0 = float(model.tension(0.0, x0, p))
+    if not tension0 > 0:
+        raise SlackTetherError(
+            f"{scenario.source}: the tether is slack at the initial state (tension "
+            f"{tension0:.4g} N <= 0): the libration angles/rates in [libration] give no "
+            "pull; reduce them or start closer to the local vertical"
+        )
+    settings = IntegratorSettings(prop.integrator, prop.rtol, prop.cvodes_method)
+    grid = output_grid(prop.duration_s, prop.output_step_s)
+    scaling = Scaling.at_initial_state(model, x0, p)
+    integrator = GridIntegrator(model, settings, grid, scaling)
+    build_s = time.perf_counter() - start
+
+    say(f"{scenario.name}: {prop.integrator} rtol {prop.rtol:g}, {len(grid)} outputs "
+        f"over {grid[-1]:.0f} s")
+    start = time.perf_counter()
+    states = integrator(x0, p)
+    wall_s = time.perf_counter() - start
+    tension = _tension_series(model, grid, states, p)
+
+    times, slack_t = grid, None
+    crossing = _first_sign_change(tension)
+    if crossing is not None:
+        stepper = Stepper(model, settings, scaling)
+        slack_t, slack_x = _locate_zero(model, stepper, grid, states, p, crossing)
+        say(f"tether goes slack at t = {slack_t:.3f} s")
+        if on_slack == "stop":
+            times = np.append(grid[: crossing + 1], slack_t)
+            states = np.vstack([states[: crossing + 1], slack_x])
+    return Trajectory.from_states(
+        model, p, times, states, scenario=scenario, slack_t_s=slack_t,
+        stopped_at_slack=slack_t is not None and on_slack == "stop",
+        steps=int(integrator.stats.get("nsteps", 0)), wall_s=wall_s, build_s=build_s,
+    )
+
+
+def output_grid(duration_s: float, step_s: float) -> np.ndarray:
+    """Uniform grid k * step_s from 0 up to the last multiple not after duration_s (s)."""
+    count = int(np.floor(duration_s / step_s * (1 + 1e-12)))
+    return step_s * np.arange(count + 1)
+
+
+def _tension_series(model: TetherModel, times, states, p) -> np.ndarray:
+    return np.asarray(model.tension.map(len(times))(times, states.T, p)).ravel()
+
+
+def _first_sign_change(tension: np.ndarray) -> int | None:
+    """Index k of the first interval [k, k+1] where the tension goes from > 0 to <= 0."""
+    drops = np.flatnonzero((tension[:-1] > 0) & (tension[1:] <= 0))
+    return int(drops[0]) if drops.size else None
+
+
+def _locate_zero(model, stepper, grid, states, p, k) -> tuple[float, np.ndarray]:
+    """Time (s) and state of the tension zero in [grid[k], grid[k+1]]."""
+    t_k, x_k = grid[k], states[k]
+
+    def tension_after(h: float) -> float:
+        return float(model.tension(t_k + h, stepper(x_k, p, t_k, h), p))
+
+    span = grid[k + 1] - t_k
+    if tension_after(span) > 0:  # restarted run disagrees at round-off: take the grid value
+        h = span
+    else:
+        h = brentq(tension_after, 0.0, span, xtol=SLACK_TIME_TOL_S, rtol=4 * np.finfo(float).eps)
+    return t_k + h, stepper(x_k, p, t_k, h)

@@ -1,0 +1,193 @@
+"""Propagation results: per-satellite states, tension and libration on the output grid."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from os import PathLike
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from tether_ocp.libration import libration_angles
+
+if TYPE_CHECKING:
+    from tether_ocp.model import TetherModel
+    from tether_ocp.scenario import Scenario
+
+COLUMNS = (
+    "t_s", "x1_m", "y1_m", "z1_m", "vx1_m_s", "vy1_m_s", "vz1_m_s",
+    "x2_m", "y2_m", "z2_m", "vx2_m_s", "vy2_m_s", "vz2_m_s",
+    "tension_N", "length_m", "alpha_deg", "beta_deg",
+)
+"""Names of the output table's columns (CSV) and variables (netCDF), in order."""
+
+EXTRA_COLUMNS = ("length_error_m", "rate_error_m_s")
+"""Further columns: |d| - L(t) (m) and d.d'/L - L' (m/s)."""
+
+UNITS = {
+    "t_s": "s", "tension_N": "N", "length_m": "m", "alpha_deg": "degree",
+    "beta_deg": "degree", "length_error_m": "m", "rate_error_m_s": "m s-1",
+}
+
+
+@dataclass
+class Trajectory:
+    """A propagated trajectory; arrays have one row per output time.
+
+    Attributes
+    ----------
+    t_s : (n,) time since the epoch, s.
+    r1_m, v1_m_s, r2_m, v2_m_s : (n, 3) inertial states of satellites 1 and 2.
+    tension_N : (n,) tether tension, N (negative: the rigid model pushes, a real tether is slack).
+    length_m : (n,) prescribed tether length L(t), m.
+    alpha_deg, beta_deg : (n,) libration angles (in (-180, 180] and [-90, 90]).
+    length_error_m, rate_error_m_s : (n,) constraint errors |d| - L and d.d'/L - L'.
+    energy_J : (n,) total energy, or None if a force is not conservative or L varies.
+    angular_momentum : (n, 3) total angular momentum about the Earth's centre, kg m^2/s.
+    status : ``"completed"`` or ``"slack"`` (stopped at the first slack instant).
+    message : one line for the user.
+    slack_t_s : first time the tension reaches zero, s, or None.
+    steps, wall_s, build_s : integrator steps, integration and set-up wall times (s).
+    """
+
+    t_s: np.ndarray
+    r1_m: np.ndarray
+    v1_m_s: np.ndarray
+    r2_m: np.ndarray
+    v2_m_s: np.ndarray
+    tension_N: np.ndarray
+    length_m: np.ndarray
+    alpha_deg: np.ndarray
+    beta_deg: np.ndarray
+    length_error_m: np.ndarray
+    rate_error_m_s: np.ndarray
+    energy_J: np.ndarray | None
+    angular_momentum: np.ndarray
+    conserves_angular_momentum: bool
+    status: str
+    message: str
+    slack_t_s: float | None
+    steps: int
+    wall_s: float
+    build_s: float
+    info: dict[str, Any] = field(default_factory=dict)
+
+    @classmethod
+    def from_states(cls, model: "TetherModel", p: np.ndarray, t_s: np.ndarray,
+                    states: np.ndarray, *, scenario: "Scenario", slack_t_s: float | None,
+                    stopped_at_slack: bool, steps: int, wall_s: float,
+                    build_s: float) -> "Trajectory":
+        """Evaluate every output quantity of the model's states (n, 12) at times t_s."""
+        n = len(t_s)
+        xs = states.T
+        sats = np.asarray(model.to_satellites.map(n)(xs, p)).T
+        rel = np.asarray(model.to_relative.map(n)(xs, p)).T
+        r_cm, v_cm, d, d_dot = rel[:, 0:3], rel[:, 3:6], rel[:, 6:9], rel[:, 9:12]
+        tension = np.asarray(model.tension.map(n)(t_s, xs, p)).ravel()
+        length = np.asarray(model.length.map(n)(t_s, p)[0]).ravel()
+        length_error, rate_error = (np.asarray(e).ravel()
+                                    for e in model.constraint_errors.map(n)(t_s, xs, p))
+        alpha, beta = libration_angles(r_cm, v_cm, d)
+        par = dict(zip(model.params.names, p))
+        m1, m2 = par["m1_kg"], par["m2_kg"]
+        m, m_red = m1 + m2, m1 * m2 / (m1 + m2)
+        energy = None
+        if model.conservative:
+            kinetic = 0.5 * m * np.sum(v_cm**2, axis=1) + 0.5 * m_red * np.sum(d_dot**2, axis=1)
+            energy = kinetic + np.asarray(model.potential_energy.map(n)(t_s, xs, p)).ravel()
+        momentum = m * np.cross(r_cm, v_cm) + m_red * np.cross(d, d_dot)
+        prop = scenario.propagation
+        if stopped_at_slack:
+            status, message = "slack", f"tether goes slack at t = {slack_t_s:.3f} s"
+        elif slack_t_s is not None:
+            status = "completed"
+            message = (f"tether goes slack at t = {slack_t_s:.3f} s; continued with the rigid "
+                       "model (negative tension is compression no tether can carry)")
+        else:
+            status, message = "completed", f"completed {t_s[-1]:.3f} s, tether taut throughout"
+        return cls(
+            t_s=np.asarray(t_s, dtype=float), r1_m=sats[:, 0:3], v1_m_s=sats[:, 3:6],
+            r2_m=sats[:, 6:9], v2_m_s=sats[:, 9:12], tension_N=tension, length_m=length,
+            alpha_deg=alpha, beta_deg=beta, length_error_m=length_error,
+            rate_error_m_s=rate_error, energy_J=energy, angular_momentum=momentum,
+            conserves_angular_momentum=model.central_forces_only,
+            status=status, message=message, slack_t_s=slack_t_s, steps=steps,
+            wall_s=wall_s, build_s=build_s,
+            info={"scenario": scenario.name, "integrator": prop.integrator,
+                  "cvodes_method": prop.cvodes_method, "rtol": prop.rtol,
+                  "layout": prop.layout},
+        )
+
+    # ------------------------------------------------------------------ tables
+    def columns(self) -> dict[str, np.ndarray]:
+        """The output table: :data:`COLUMNS` then :data:`EXTRA_COLUMNS`, name -> (n,)."""
+        table = {"t_s": self.t_s}
+        for i, (r, v) in enumerate(((self.r1_m, self.v1_m_s), (self.r2_m, self.v2_m_s)), 1):
+            for j, axis in enumerate("xyz"):
+                table[f"{axis}{i}_m"] = r[:, j]
+            for j, axis in enumerate("xyz"):
+                table[f"v{axis}{i}_m_s"] = v[:, j]
+        table.update(tension_N=self.tension_N, length_m=self.length_m,
+                     alpha_deg=self.alpha_deg, beta_deg=self.beta_deg,
+                     length_error_m=self.length_error_m, rate_error_m_s=self.rate_error_m_s)
+        return {name: table[name] for name in COLUMNS + EXTRA_COLUMNS}
+
+    def to_csv(self, path: str | PathLike) -> None:
+        """Write the output table as CSV with a header row of column names."""
+        table = self.columns()
+        np.savetxt(path, np.column_stack(list(table.values())), delimiter=",",
+                   header=",".join(table), comments="", fmt="%.17g")
+
+    def to_netcdf(self, path: str | PathLike) -> None:
+        """Write the output table as netCDF (xarray with scipy's netCDF3 writer)."""
+        import xarray as xr
+
+        table = self.columns()
+        data = {name: ("t_s", values, {"units": UNITS.get(name, _unit_of(name))})
+                for name, values in table.items() if name != "t_s"}
+        dataset = xr.Dataset(data, coords={"t_s": ("t_s", table["t_s"], {"units": "s"})},
+                             attrs={"summary": json.dumps(self.summary()),
+                                    "message": self.message})
+        dataset.to_netcdf(path, engine="scipy")
+
+    # ----------------------------------------------------------------- summary
+    def summary(self) -> dict[str, Any]:
+        """Key figures as a JSON-ready dict (None where a figure does not apply)."""
+        energy_drift = None
+        if self.energy_J is not None:
+            energy_drift = float(np.max(np.abs(self.energy_J - self.energy_J[0]))
+                                 / abs(self.energy_J[0]))
+        momentum_drift = None
+        if self.conserves_angular_momentum:
+            h0 = self.angular_momentum[0]
+            momentum_drift = float(np.max(np.linalg.norm(self.angular_momentum - h0, axis=1))
+                                   / np.linalg.norm(h0))
+        return {
+            "scenario": self.info.get("scenario"),
+            "status": self.status,
+            "message": self.message,
+            "tension_min_N": float(self.tension_N.min()),
+            "tension_max_N": float(self.tension_N.max()),
+            "tension_mean_N": float(self.tension_N.mean()),
+            "alpha_min_deg": float(self.alpha_deg.min()),
+            "alpha_max_deg": float(self.alpha_deg.max()),
+            "beta_min_deg": float(self.beta_deg.min()),
+            "beta_max_deg": float(self.beta_deg.max()),
+            "length_error_max_m": float(np.max(np.abs(self.length_error_m))),
+            "constraint_rate_error_max_m_s": float(np.max(np.abs(self.rate_error_m_s))),
+            "energy_rel_drift": energy_drift,
+            "angular_momentum_rel_drift": momentum_drift,
+            "slack_t_s": None if self.slack_t_s is None else float(self.slack_t_s),
+            "t_end_s": float(self.t_s[-1]),
+            "steps": self.steps,
+            "wall_s": self.wall_s,
+            "build_s": self.build_s,
+            **{k: v for k, v in self.info.items() if k != "scenario"},
+        }
+
+
+def _unit_of(name: str) -> str:
+    return "m s-1" if name.endswith("_m_s") else "m"
+
+
