@@ -177,21 +177,25 @@ def test_accuracy_against_reference(path):
     1e-13) started from the same initial state (initial_state/to_relative) on the same
     t_s grid: max |T - T_ref| <= 1e-6 max |T_ref| and the tether direction (angle between
     d = r2 - r1 and d_ref) within 1e-4 deg (1e-3 deg for the fast-spinning fig06 cases,
-    which test phase accuracy; DESIGN.md "Numerics")."""
+    which test phase accuracy; DESIGN.md "Numerics"). A scenario whose tether goes slack
+    is run with on_slack = "continue": the reference is the same rigid model (T < 0
+    allowed), so the whole 3 orbits are compared."""
     sc = tether_ocp.load_scenario(path).updated({"propagation": {"duration_orbits": 3.0}})
     (r_cm0, v_cm0, d0, d_dot0), par, model = relative_initial_state(sc)
     if sc.forces.gravity != "point-mass" or not model.conservative:
         pytest.skip("the reference models point-mass gravity and a constant length only")
-    tr = tether_ocp.simulate(sc)
+    tr = tether_ocp.simulate(sc, on_slack="continue")
     assert tr.status == "completed"
+    assert tr.t_s[-1] == pytest.approx(sc.propagation.duration_s, abs=sc.propagation.output_step_s)
     ref = reference_trajectory(par["m1_kg"], par["m2_kg"], par["length_m"], par["gm_m3_s2"],
                                r_cm0, v_cm0, d0, d_dot0, tr.t_s)
     peak = np.max(np.abs(ref["tension"]))
     tension_error = float(np.max(np.abs(tr.tension_N - ref["tension"])) / peak)
     angle_error = float(np.max(tether_angle_deg(tr.r2_m - tr.r1_m, ref["d"])))
     angle_tol = 1e-3 if path.stem.startswith("fig06") else 1e-4
+    slack = "" if tr.slack_t_s is None else f", slack at {tr.slack_t_s:.2f} s (continued)"
     print(f"\n{path.stem}: tension error {tension_error:.2e} of peak {peak * 1e3:.4f} mN, "
-          f"tether direction error {angle_error:.2e} deg (tol {angle_tol:g})")
+          f"tether direction error {angle_error:.2e} deg (tol {angle_tol:g}){slack}")
     assert tension_error <= 1e-6
     assert angle_error <= angle_tol
 
