@@ -99,36 +99,48 @@ class GridIntegrator:
 
     def __init__(self, model: TetherModel, settings: IntegratorSettings,
                  grid: np.ndarray, scaling: Scaling):
-        self.model, self.settings, self.scaling = model, settings, scaling
         self.grid = np.asarray(grid, dtype=float)
-        self._function = _build(model, settings, scaling, list(self.grid[1:]), timed=False)
+        self._integrator = _build(model, settings, scaling, list(self.grid[1:]), timed=False)
+        self._model, self._scaling = model, scaling
         self.stats: dict = {}
 
     def __call__(self, x0: np.ndarray, p: np.ndarray) -> np.ndarray:
         """States (len(grid), 12) in SI units; raises IntegrationError on failure."""
-        out = _call(self._function, self.model, self.scaling, x0, p, 0.0, p)
-        self.stats = self._function.stats()
-        states = np.asarray(out["xf"]).T * self.scaling.states
-        return np.vstack([np.asarray(x0, dtype=float).ravel(), states])
+        x0 = ca.DM(np.asarray(x0, dtype=float).ravel())
+        states = _numeric(_advance, self._integrator, self._model, self._scaling, x0, p, p, 0.0)
+        self.stats = self._integrator.stats()
+        return np.vstack([np.asarray(x0).T, states.T])
 
 
 class Stepper:
     """Advances a state from any time t0 by any h (s) with the same settings.
 
-    Used to locate events between outputs without IDAS/CVODES root finding.
+    Called with numbers it integrates; :meth:`symbolic` builds the same step as a
+    CasADi expression (MX) that can be chained and differentiated.
     """
 
     def __init__(self, model: TetherModel, settings: IntegratorSettings, scaling: Scaling):
-        self.model, self.scaling = model, scaling
-        self._function = _build(model, settings, scaling, [1.0], timed=True)
+        self._integrator = _build(model, settings, scaling, [1.0], timed=True)
+        self._model, self._scaling = model, scaling
+
+    @property
+    def stats(self) -> dict:
+        """SUNDIALS statistics of the last numerical step."""
+        return self._integrator.stats()
 
     def __call__(self, x0: np.ndarray, p: np.ndarray, t0: float, h: float) -> np.ndarray:
-        """State (12,) at t0 + h."""
+        """State (12,) at t0 + h (s)."""
+        x0 = np.asarray(x0, dtype=float).ravel()
         if h == 0.0:
-            return np.asarray(x0, dtype=float).ravel()
-        out = _call(self._function, self.model, self.scaling, x0, p, t0,
-                    np.concatenate([p, [t0, h]]))
-        return np.asarray(out["xf"]).ravel() * self.scaling.states
+            return x0
+        p_all = np.concatenate([p, [t0, h]])
+        return _numeric(_advance, self._integrator, self._model, self._scaling,
+                        ca.DM(x0), ca.DM(p), ca.DM(p_all), t0).ravel()
+
+    def symbolic(self, x0: ca.MX, p: ca.MX, t0: float, h: float) -> ca.MX:
+        """The step x0 -> x(t0 + h) as an MX expression."""
+        return _advance(self._integrator, self._model, self._scaling, x0, p,
+                        ca.vertcat(p, t0, h), t0)
 
 
 def _build(model: TetherModel, settings: IntegratorSettings, scaling: Scaling,
@@ -157,20 +169,25 @@ def _build(model: TetherModel, settings: IntegratorSettings, scaling: Scaling,
     dae = {"x": y, "p": p_all, "t": tau,
            "ode": dt_dtau * ca.substitute(model.ode_expr, old[:13], new[:13]) / s}
     opts.update({"abstol": settings.rtol, "linear_multistep_method": settings.cvodes_method,
-                 "nonlinear_solver_iteration":
-                     "newton"})
+                 "nonlinear_solver_iteration": "newton"})
     return ca.integrator("tether_cvodes", "cvodes", dae, 0.0, out_grid, opts)
 
 
-def _call(function: ca.Function, model: TetherModel, scaling: Scaling,
-          x0: np.ndarray, p: np.ndarray, t0: float, p_all: np.ndarray) -> dict:
-    """Run a scaled integrator from the SI state x0 at t0 (consistent IDAS tension)."""
-    x0 = np.asarray(x0, dtype=float).ravel()
-    args = {"x0": x0 / scaling.states, "p": p_all}
-    if function.name() == "tether_idas":
-        args["z0"] = float(model.tension(t0, x0, p)) / scaling.tension_N
+def _advance(integrator: ca.Function, model: TetherModel, scaling: Scaling,
+             x0, p, p_all, t_start):
+    """Run the scaled integrator from the SI state x0 at t_start (DM or MX arguments)."""
+    scales = ca.DM(scaling.states)
+    args = {"x0": x0 / scales, "p": p_all}
+    if integrator.name() == "tether_idas":
+        args["z0"] = model.tension(t_start, x0, p) / scaling.tension_N
+    xf = integrator(**args)["xf"]
+    return xf * ca.repmat(scales, 1, xf.size2())
+
+
+def _numeric(function, *args) -> np.ndarray:
+    """Numerical call that turns SUNDIALS failures into IntegrationError."""
     try:
-        return function(**args)
+        return np.asarray(function(*args))
     except RuntimeError as err:
         raise IntegrationError(_sundials_reason(str(err))) from None
 
