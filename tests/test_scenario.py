@@ -430,7 +430,7 @@ def test_override_unknown_key_lists_valid_keys(fig03):
         fig03.updated({"propagation": {"duraton_s": 5.0}})
     message = str(info.value)
     assert message.startswith(fig03.source)
-    assert "unknown key [propagation] duraton_s; valid keys: cvodes_method, duration_orbits," in message
+    assert "unknown key [propagation] duraton_s; valid keys: correction_interval_s, cvodes_method," in message
 
 
 def test_override_output_step_checked_against_new_duration(fig03):

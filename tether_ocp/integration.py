@@ -64,27 +64,30 @@ class Scaling:
     tension_N : scale of the tension (its initial value), N.
     constraint : scale of the acceleration-level constraint residual, m^2/s^2
         (its sensitivity to T times ``tension_N``).
+    tether_m, tether_rate_m_s : scales of the tether vector and of its rate.
     """
 
     states: np.ndarray
     tension_N: float
     constraint: float
+    tether_m: float
+    tether_rate_m_s: float
 
     @classmethod
     def at_initial_state(cls, model: TetherModel, x0: np.ndarray, p: np.ndarray) -> "Scaling":
         y0 = np.asarray(model.to_relative(x0, p)).ravel()
         r_cm, v_cm, d, d_dot = y0[0:3], y0[3:6], y0[6:9], y0[9:12]
         length = np.linalg.norm(d)
+        orbit_rate = np.linalg.norm(np.cross(r_cm, v_cm)) / np.dot(r_cm, r_cm)
+        rate = length * max(orbit_rate, np.linalg.norm(d_dot) / length)
         if model.layout == "relative":
-            orbit_rate = np.linalg.norm(np.cross(r_cm, v_cm)) / np.dot(r_cm, r_cm)
-            blocks = (np.linalg.norm(r_cm), np.linalg.norm(v_cm), length,
-                      length * max(orbit_rate, np.linalg.norm(d_dot) / length))
+            blocks = (np.linalg.norm(r_cm), np.linalg.norm(v_cm), length, rate)
         else:
             x = np.asarray(x0, dtype=float).ravel()
             blocks = tuple(np.linalg.norm(x[i:i + 3]) for i in (0, 3, 6, 9))
         tension = abs(float(model.tension(0.0, x0, p)))
         slope = abs(float(model.constraint_slope(0.0, x0, p)))
-        return cls(np.repeat(blocks, 3), tension, slope * tension)
+        return cls(np.repeat(blocks, 3), tension, slope * tension, length, rate)
 
 
 class GridIntegrator:
@@ -115,12 +118,15 @@ class GridIntegrator:
 class Stepper:
     """Advances a state from any time t0 by any h (s) with the same settings.
 
-    Called with numbers it integrates; :meth:`symbolic` builds the same step as a
-    CasADi expression (MX) that can be chained and differentiated.
+    With ``outputs`` = K > 1 a step also returns the K - 1 intermediate states at
+    t0 + h j/K. Called with numbers it integrates; :meth:`symbolic` builds the same
+    step as a CasADi expression (MX) that can be chained and differentiated.
     """
 
-    def __init__(self, model: TetherModel, settings: IntegratorSettings, scaling: Scaling):
-        self._integrator = _build(model, settings, scaling, [1.0], timed=True)
+    def __init__(self, model: TetherModel, settings: IntegratorSettings, scaling: Scaling,
+                 outputs: int = 1):
+        grid = [j / outputs for j in range(1, outputs + 1)]
+        self._integrator = _build(model, settings, scaling, grid, timed=True)
         self._model, self._scaling = model, scaling
 
     @property
@@ -130,17 +136,22 @@ class Stepper:
 
     def __call__(self, x0: np.ndarray, p: np.ndarray, t0: float, h: float) -> np.ndarray:
         """State (12,) at t0 + h (s)."""
+        return self.outputs(x0, p, t0, h)[-1]
+
+    def outputs(self, x0: np.ndarray, p: np.ndarray, t0: float, h: float) -> np.ndarray:
+        """States (K, 12) at t0 + h j/K, j = 1..K."""
         x0 = np.asarray(x0, dtype=float).ravel()
         if h == 0.0:
-            return x0
+            return x0[None, :]
         p_all = np.concatenate([p, [t0, h]])
         return _numeric(_advance, self._integrator, self._model, self._scaling,
-                        ca.DM(x0), ca.DM(p), ca.DM(p_all), t0).ravel()
+                        ca.DM(x0), ca.DM(p), ca.DM(p_all), t0).T
 
     def symbolic(self, x0: ca.MX, p: ca.MX, t0: float, h: float) -> ca.MX:
-        """The step x0 -> x(t0 + h) as an MX expression."""
-        return _advance(self._integrator, self._model, self._scaling, x0, p,
-                        ca.vertcat(p, t0, h), t0)
+        """The state at t0 + h as an MX expression of x0 and p."""
+        out = _advance(self._integrator, self._model, self._scaling, x0, p,
+                       ca.vertcat(p, t0, h), t0)
+        return out[:, -1]
 
 
 def _build(model: TetherModel, settings: IntegratorSettings, scaling: Scaling,

@@ -43,6 +43,8 @@ class TetherModel:
     xdot : state derivative as a function of (t, x, z, p).
     alg : acceleration-level constraint residual (m^2/s^2), linear in z.
     tension_expr : T solved from ``alg`` = 0, a function of (t, x, p).
+    energy, energy_change : total energy (J) of (t, x, p) and its first-order change
+        for a small state change dx; None unless the system is conservative.
     constraint_position, constraint_velocity : 1/2 (d.d - L^2) and d.d' - L L'.
     """
 
@@ -145,10 +147,17 @@ class TetherModel:
         self.conservative = all(u is not None for u in potentials) and not ca.depends_on(
             self.length_expr, t
         )
-        self.potential_energy = (
-            ca.Function("potential_energy", tp, [m1 * potentials[0] + m2 * potentials[1]], names, ["U"])
-            if all(u is not None for u in potentials) else None
-        )
+        self.energy = self.energy_change = None
+        if self.conservative:
+            v_cm = x[3:6] if layout == "relative" else (m1 * v1 + m2 * v2) / m
+            energy = (0.5 * m * ca.dot(v_cm, v_cm) + 0.5 * (m1 * m2 / m) * ca.dot(d_dot, d_dot)
+                      + m1 * potentials[0] + m2 * potentials[1])
+            dx = ca.SX.sym("dx", 12)
+            self.energy = ca.Function("energy", tp, [energy], names, ["E"])
+            self.energy_change = ca.Function(  # first order, for small changes dx
+                "energy_change", [t, x, dx, self.params.symbol], [ca.jtimes(energy, x, dx)],
+                ["t", "x", "dx", "p"], ["dE"],
+            )
 
     # ----------------------------------------------------------------- helpers
     def _time_derivative(self, expr: ca.SX) -> ca.SX:

@@ -22,11 +22,13 @@ from typing import Any
 
 from tether_ocp.constants import GM_EARTH_M3_S2, R_EARTH_M
 
+from tether_ocp.correction import CORRECTION_METRICS
 from tether_ocp.integration import CVODES_METHODS as VALID_CVODES_METHODS
 from tether_ocp.integration import INTEGRATORS as VALID_INTEGRATORS
 from tether_ocp.model import LAYOUTS as VALID_LAYOUTS
 
 VALID_GRAVITY = ("point-mass",)
+VALID_STATE_CORRECTIONS = ("off", *CORRECTION_METRICS)
 VALID_ON_SLACK = ("stop", "continue")
 
 
@@ -145,6 +147,11 @@ class Propagation:
     layout : str
         State layout: ``"relative"`` (centre of mass and tether vector) or
         ``"satellites"`` (r1, v1, r2, v2).
+    state_correction : str
+        ``"off"``, ``"paper"`` or ``"mass"``: the metric of the least-change projection
+        onto the length constraints.
+    correction_interval_s : float
+        Time between corrections, s: a whole multiple of ``output_step_s`` (its default).
     """
 
     duration_s: float
@@ -154,6 +161,8 @@ class Propagation:
     rtol: float
     on_slack: str
     layout: str
+    state_correction: str
+    correction_interval_s: float
 
 
 @dataclass(frozen=True)
@@ -326,6 +335,8 @@ _TABLES: dict[str, _Table] = {
             "rtol": _Key(float, default=1e-12, check=_within(0.0, 1.0, lo_open=True, hi_open=True)),
             "on_slack": _Key(str, default="stop", check=_one_of(VALID_ON_SLACK)),
             "layout": _Key(str, default="relative", check=_one_of(VALID_LAYOUTS)),
+            "state_correction": _Key(str, default="off", check=_one_of(VALID_STATE_CORRECTIONS)),
+            "correction_interval_s": _Key(float, check=_positive),
         },
         required=True,
         exactly_one=(("duration_s", "duration_orbits"),),
@@ -461,6 +472,11 @@ def _build_propagation(raw: dict, semi_major_axis_m: float, source: str) -> Prop
     if raw["output_step_s"] > duration_s:
         rule = f"must be <= the duration ({duration_s:.6g} s)"
         raise _error(source, "propagation", "output_step_s", raw["output_step_s"], rule)
+    interval = raw.get("correction_interval_s", raw["output_step_s"])
+    multiple = interval / raw["output_step_s"]
+    if abs(multiple - round(multiple)) > 1e-9 * multiple or round(multiple) < 1:
+        rule = f"must be a whole multiple of output_step_s ({raw['output_step_s']:g} s)"
+        raise _error(source, "propagation", "correction_interval_s", interval, rule)
     return Propagation(
         duration_s=duration_s,
         output_step_s=raw["output_step_s"],
@@ -469,6 +485,8 @@ def _build_propagation(raw: dict, semi_major_axis_m: float, source: str) -> Prop
         rtol=raw["rtol"],
         on_slack=raw["on_slack"],
         layout=raw["layout"],
+        state_correction=raw["state_correction"],
+        correction_interval_s=interval,
     )
 
 

@@ -15,6 +15,7 @@ import casadi as ca
 import numpy as np
 from scipy.optimize import brentq
 
+from tether_ocp.correction import StateCorrection
 from tether_ocp.forces import PointMassGravity
 from tether_ocp.integration import GridIntegrator, IntegratorSettings, Scaling, Stepper
 from tether_ocp.length import ConstantLength
@@ -110,30 +111,75 @@ def simulate(
     settings = IntegratorSettings(prop.integrator, prop.rtol, prop.cvodes_method)
     grid = output_grid(prop.duration_s, prop.output_step_s)
     scaling = Scaling.at_initial_state(model, x0, p)
-    integrator = GridIntegrator(model, settings, grid, scaling)
+    stepper = Stepper(model, settings, scaling)
+    if prop.state_correction == "off":
+        integrator = GridIntegrator(model, settings, grid, scaling)
+    else:
+        correction = StateCorrection(model, prop.state_correction, scaling)
     build_s = time.perf_counter() - start
 
-    say(f"{scenario.name}: {prop.integrator} rtol {prop.rtol:g}, {len(grid)} outputs "
-        f"over {grid[-1]:.0f} s")
+    say(f"{scenario.name}: {prop.integrator} rtol {prop.rtol:g}, state correction "
+        f"{prop.state_correction}, {len(grid)} outputs over {grid[-1]:.0f} s")
     start = time.perf_counter()
-    states = integrator(x0, p)
+    if prop.state_correction == "off":
+        states, corrections = integrator(x0, p), None
+        steps = int(integrator.stats["nsteps"])
+    else:
+        every = int(round(prop.correction_interval_s / prop.output_step_s))
+        states, corrections, steps = _propagate_with_correction(
+            model, settings, scaling, correction, x0, p, grid, every)
     wall_s = time.perf_counter() - start
     tension = _tension_series(model, grid, states, p)
 
     times, slack_t = grid, None
     crossing = _first_sign_change(tension)
     if crossing is not None:
-        stepper = Stepper(model, settings, scaling)
         slack_t, slack_x = _locate_zero(model, stepper, grid, states, p, crossing)
         say(f"tether goes slack at t = {slack_t:.3f} s")
         if on_slack == "stop":
             times = np.append(grid[: crossing + 1], slack_t)
             states = np.vstack([states[: crossing + 1], slack_x])
+            if corrections is not None:
+                corrections = {key: value[: crossing + 1] for key, value in corrections.items()}
     return Trajectory.from_states(
         model, p, times, states, scenario=scenario, slack_t_s=slack_t,
         stopped_at_slack=slack_t is not None and on_slack == "stop",
-        steps=int(integrator.stats.get("nsteps", 0)), wall_s=wall_s, build_s=build_s,
+        steps=steps, wall_s=wall_s, build_s=build_s, corrections=corrections,
     )
+
+
+def _propagate_with_correction(model, settings, scaling, correction, x0, p, grid, every):
+    """States on the grid, corrected after every ``every`` output steps, and a record.
+
+    Each stretch between corrections is one integration (a multistep method must
+    restart after the state is changed). The record holds, per output (zeros where
+    no correction was made): Newton iterations, the constraint errors just before
+    the correction (|d| - L in m, d.d'/L - L' in m/s), the change of the centre
+    of mass's position (m) and, for a conservative model, of the energy (J).
+    """
+    record = {name: np.zeros(len(grid)) for name in
+              ("newton_iterations", "length_error_before_m", "rate_error_before_m_s",
+               "cm_shift_m", "energy_change_J")}
+    steppers: dict[int, Stepper] = {}
+    rows, steps, k = [np.asarray(x0, dtype=float)], 0, 0
+    while k < len(grid) - 1:
+        n = min(every, len(grid) - 1 - k)
+        if n not in steppers:
+            steppers[n] = Stepper(model, settings, scaling, outputs=n)
+        stretch = steppers[n].outputs(rows[-1], p, grid[k], grid[k + n] - grid[k])
+        steps += int(steppers[n].stats["nsteps"])
+        k += n
+        length_error, rate_error = model.constraint_errors(grid[k], stretch[-1], p)
+        corrected, info = correction(stretch[-1], grid[k], p)
+        cm_shift = np.linalg.norm(np.asarray(model.to_relative(info.dx, p)).ravel()[0:3])
+        energy_change = (0.0 if model.energy_change is None
+                         else float(model.energy_change(grid[k], stretch[-1], info.dx, p)))
+        for name, value in zip(record, (info.iterations, float(length_error),
+                                        float(rate_error), cm_shift, energy_change)):
+            record[name][k] = value
+        rows.extend(stretch[:-1])
+        rows.append(corrected)
+    return np.vstack(rows), record, steps
 
 
 def output_grid(duration_s: float, step_s: float) -> np.ndarray:
@@ -153,7 +199,11 @@ def _first_sign_change(tension: np.ndarray) -> int | None:
 
 
 def _locate_zero(model, stepper, grid, states, p, k) -> tuple[float, np.ndarray]:
-    """Time (s) and state of the tension zero in [grid[k], grid[k+1]]."""
+    """Time (s) and state of the tension zero in [grid[k], grid[k+1]].
+
+    With state correction on, the located state is the uncorrected one: the
+    correction acts on the output grid only.
+    """
     t_k, x_k = grid[k], states[k]
 
     def tension_after(h: float) -> float:

@@ -49,6 +49,10 @@ class Trajectory:
     message : one line for the user.
     slack_t_s : first time the tension reaches zero, s, or None.
     steps, wall_s, build_s : integrator steps, integration and set-up wall times (s).
+    corrections : with state correction, per output: ``newton_iterations``,
+        ``length_error_before_m``, ``rate_error_before_m_s`` (the constraint errors the
+        correction removed), ``cm_shift_m`` (how far it moved the centre of mass) and
+        ``energy_change_J`` (what it changed the energy by; 0 if not conservative).
     """
 
     t_s: np.ndarray
@@ -71,13 +75,15 @@ class Trajectory:
     steps: int
     wall_s: float
     build_s: float
+    corrections: dict[str, np.ndarray] | None = None
     info: dict[str, Any] = field(default_factory=dict)
 
     @classmethod
     def from_states(cls, model: "TetherModel", p: np.ndarray, t_s: np.ndarray,
                     states: np.ndarray, *, scenario: "Scenario", slack_t_s: float | None,
                     stopped_at_slack: bool, steps: int, wall_s: float,
-                    build_s: float) -> "Trajectory":
+                    build_s: float,
+                    corrections: dict[str, np.ndarray] | None = None) -> "Trajectory":
         """Evaluate every output quantity of the model's states (n, 12) at times t_s."""
         n = len(t_s)
         xs = states.T
@@ -93,9 +99,8 @@ class Trajectory:
         m1, m2 = par["m1_kg"], par["m2_kg"]
         m, m_red = m1 + m2, m1 * m2 / (m1 + m2)
         energy = None
-        if model.conservative:
-            kinetic = 0.5 * m * np.sum(v_cm**2, axis=1) + 0.5 * m_red * np.sum(d_dot**2, axis=1)
-            energy = kinetic + np.asarray(model.potential_energy.map(n)(t_s, xs, p)).ravel()
+        if model.energy is not None:
+            energy = np.asarray(model.energy.map(n)(t_s, xs, p)).ravel()
         momentum = m * np.cross(r_cm, v_cm) + m_red * np.cross(d, d_dot)
         prop = scenario.propagation
         if stopped_at_slack:
@@ -113,10 +118,10 @@ class Trajectory:
             rate_error_m_s=rate_error, energy_J=energy, angular_momentum=momentum,
             conserves_angular_momentum=model.central_forces_only,
             status=status, message=message, slack_t_s=slack_t_s, steps=steps,
-            wall_s=wall_s, build_s=build_s,
+            wall_s=wall_s, build_s=build_s, corrections=corrections,
             info={"scenario": scenario.name, "integrator": prop.integrator,
                   "cvodes_method": prop.cvodes_method, "rtol": prop.rtol,
-                  "layout": prop.layout},
+                  "layout": prop.layout, "state_correction": prop.state_correction},
         )
 
     # ------------------------------------------------------------------ tables
@@ -179,12 +184,26 @@ class Trajectory:
             "energy_rel_drift": energy_drift,
             "angular_momentum_rel_drift": momentum_drift,
             "slack_t_s": None if self.slack_t_s is None else float(self.slack_t_s),
+            **self._correction_summary(),
             "t_end_s": float(self.t_s[-1]),
             "steps": self.steps,
             "wall_s": self.wall_s,
             "build_s": self.build_s,
             **{k: v for k, v in self.info.items() if k != "scenario"},
         }
+
+    def _correction_summary(self) -> dict[str, Any]:
+        names = {"correction_newton_iters_max": "newton_iterations",
+                 "length_error_before_correction_max_m": "length_error_before_m",
+                 "rate_error_before_correction_max_m_s": "rate_error_before_m_s",
+                 "correction_cm_shift_max_m": "cm_shift_m",
+                 "correction_energy_change_max_J": "energy_change_J"}
+        if self.corrections is None:
+            return dict.fromkeys(names)
+        summary = {key: float(np.max(np.abs(self.corrections[name])))
+                   for key, name in names.items()}
+        summary["correction_newton_iters_max"] = int(summary["correction_newton_iters_max"])
+        return summary
 
 
 def _unit_of(name: str) -> str:
