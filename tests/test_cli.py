@@ -113,3 +113,17 @@ def test_module_entry_point():
     result = subprocess.run([sys.executable, "-m", "tether_ocp.cli", "--help"],
                             capture_output=True, text=True, check=True)
     assert "run" in result.stdout
+
+
+def test_correction_comparison_verb(tmp_path, capsys):
+    """`tether-ocp correction` runs without and with the correction and plots both (Fig. 10)."""
+    path = next(p for p in SCENARIOS if p.stem == "fig10_state_correction")
+    png = tmp_path / "fig10.png"
+    status = main(["correction", str(path), "--plot", str(png), "--summary",
+                   "--set", "propagation.duration_s=3600", "--metric", "mass"])
+    summary = json.loads(capsys.readouterr().out)
+    assert status == EXIT_OK and png.stat().st_size > 10_000
+    assert summary["without"]["state_correction"] == "off"
+    assert summary["with"]["state_correction"] == "mass"
+    assert summary["with"]["length_error_max_m"] < summary["without"]["length_error_max_m"]
+    assert summary["with"]["correction_newton_iters_max"] <= 3

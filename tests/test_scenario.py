@@ -87,12 +87,15 @@ def _error(tmp_path, changes):
 # --------------------------------------------------------------------------- shipped files
 
 
+PAPER_CASES_3_ORBITS = {
+    "fig03_baseline_400km", "fig04_alpha20", "fig04_beta20", "fig05_beta20_alphadot",
+    "fig06_alphadot", "fig06_betadot", "fig09_baseline_900km",
+}
+
+
 def test_all_shipped_scenarios_are_present():
     names = {p.stem for p in SHIPPED}
-    assert names >= {
-        "fig03_baseline_400km", "fig04_alpha20", "fig04_beta20", "fig05_beta20_alphadot",
-        "fig06_alphadot", "fig06_betadot", "fig09_baseline_900km", "slack_retrograde_alphadot",
-    }
+    assert names >= PAPER_CASES_3_ORBITS | {"slack_retrograde_alphadot", "fig10_state_correction"}
 
 
 @pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.stem)
@@ -107,8 +110,9 @@ def test_shipped_scenario_loads(path):
     assert sc.orbit.epoch == datetime(2004, 8, 16)
     assert sc.forces.gravity == "point-mass"
     assert sc.propagation.integrator == "idas"
-    assert sc.propagation.output_step_s == 10.0
-    assert sc.raw["propagation"]["duration_orbits"] == 3.0
+    if path.stem in PAPER_CASES_3_ORBITS:
+        assert sc.propagation.output_step_s == 10.0
+        assert sc.raw["propagation"]["duration_orbits"] == 3.0
     altitude_km = 900.0 if path.stem == "fig09_baseline_900km" else 400.0
     assert sc.orbit.semi_major_axis_m == pytest.approx(R_EARTH_M + altitude_km * 1e3, rel=1e-15)
 

@@ -1,4 +1,9 @@
-"""Command line: ``tether-ocp run SCENARIO [--out PATH.csv|PATH.nc] [--plot PATH.png] [--summary]``.
+"""Command line.
+
+``tether-ocp run SCENARIO [--out PATH.csv|PATH.nc] [--plot PATH.png] [--summary]``
+propagates a scenario; ``tether-ocp correction SCENARIO [--metric paper|mass]
+[--plot PATH.png] [--summary]`` runs it without and with state correction and
+plots the tether length and its error for both (the paper's Fig. 10).
 
 Progress and messages go to stderr; ``--summary`` prints exactly one JSON object
 on stdout. Exit status: 0 done, 1 bad input or failed integration, 3 the tether
@@ -14,8 +19,14 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from tether_ocp.correction import CORRECTION_METRICS, CorrectionError
+from tether_ocp.integration import IntegrationError
+from tether_ocp.scenario import ScenarioError, load_scenario, parse_override
+from tether_ocp.simulation import SlackTetherError, simulate
+
 EXIT_OK, EXIT_ERROR, EXIT_SLACK = 0, 1, 3
 OUTPUT_SUFFIXES = (".csv", ".nc")
+_USER_ERRORS = (ScenarioError, SlackTetherError, IntegrationError, CorrectionError)
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -30,41 +41,53 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--plot", type=Path, help="write a PNG plot of tension and libration")
     run.add_argument("--summary", action="store_true",
                      help="print the summary as one JSON object on stdout")
-    run.add_argument("--set", dest="overrides", action="append", default=[],
-                     metavar="TABLE.KEY=VALUE",
-                     help="override a scenario value, e.g. propagation.duration_s=3600 "
-                          "(repeatable)")
     run.add_argument("--continue-on-slack", action="store_true",
                      help="propagate past a slack tether instead of stopping there")
+    compare = commands.add_parser(
+        "correction", help="compare a scenario without and with state correction",
+        description="Run a scenario without and with state correction (paper Fig. 10).")
+    compare.add_argument("scenario", type=Path, help="scenario TOML file")
+    compare.add_argument("--metric", choices=CORRECTION_METRICS,
+                         help="correction metric (default: the scenario's, else paper)")
+    compare.add_argument("--plot", type=Path, help="write the comparison plot (PNG)")
+    compare.add_argument("--summary", action="store_true",
+                         help='print {"without": {...}, "with": {...}} as one JSON object')
+    for sub in (run, compare):
+        sub.add_argument("--set", dest="overrides", action="append", default=[],
+                         metavar="TABLE.KEY=VALUE",
+                         help="override a scenario value, e.g. propagation.duration_s=3600 "
+                              "(repeatable)")
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``tether-ocp`` command; returns the exit status."""
     args = _parser().parse_args(argv)
-    return _run(args)
-
-
-def _run(args: argparse.Namespace) -> int:
-    from tether_ocp.integration import IntegrationError
-    from tether_ocp.scenario import ScenarioError, load_scenario, parse_override
-    from tether_ocp.simulation import SlackTetherError, simulate
-
-    if args.out is not None and args.out.suffix not in OUTPUT_SUFFIXES:
-        return _fail(f"--out {args.out}: unknown file type {args.out.suffix!r}; use "
-                     + " or ".join(OUTPUT_SUFFIXES))
     if args.plot is not None and args.plot.suffix != ".png":
         return _fail(f"--plot {args.plot}: must end in .png")
     try:
-        scenario = load_scenario(args.scenario)
-        for text in args.overrides:
-            scenario = scenario.updated(parse_override(text))
-        trajectory = simulate(
-            scenario, on_slack="continue" if args.continue_on_slack else None,
-            progress=lambda message: print(message, file=sys.stderr),
-        )
-    except (ScenarioError, SlackTetherError, IntegrationError) as err:
+        return {"run": _run, "correction": _correction}[args.command](args)
+    except _USER_ERRORS as err:
         return _fail(str(err))
+
+
+def _load(args: argparse.Namespace):
+    scenario = load_scenario(args.scenario)
+    for text in args.overrides:
+        scenario = scenario.updated(parse_override(text))
+    return scenario
+
+
+def _progress(message: str) -> None:
+    print(message, file=sys.stderr)
+
+
+def _run(args: argparse.Namespace) -> int:
+    if args.out is not None and args.out.suffix not in OUTPUT_SUFFIXES:
+        return _fail(f"--out {args.out}: unknown file type {args.out.suffix!r}; use "
+                     + " or ".join(OUTPUT_SUFFIXES))
+    trajectory = simulate(_load(args), on_slack="continue" if args.continue_on_slack else None,
+                          progress=_progress)
 
     if args.out is not None:
         writer = trajectory.to_csv if args.out.suffix == ".csv" else trajectory.to_netcdf
@@ -79,6 +102,28 @@ def _run(args: argparse.Namespace) -> int:
     if args.summary:
         print(json.dumps(trajectory.summary()))
     return EXIT_SLACK if trajectory.status == "slack" else EXIT_OK
+
+
+def _correction(args: argparse.Namespace) -> int:
+    scenario = _load(args)
+    metric = args.metric or (scenario.propagation.state_correction
+                             if scenario.propagation.state_correction != "off" else "paper")
+    runs = {label: simulate(scenario.updated({"propagation": {"state_correction": setting}}),
+                            on_slack="continue", progress=_progress)
+            for label, setting in (("without", "off"), ("with", metric))}
+    if args.plot is not None:
+        from tether_ocp.plots import plot_correction_comparison
+
+        plot_correction_comparison(runs["without"], runs["with"], args.plot)
+        print(f"wrote {args.plot}", file=sys.stderr)
+    for label, trajectory in runs.items():
+        summary = trajectory.summary()
+        print(f"{label} correction: max length error {summary['length_error_max_m']:.3g} m, "
+              f"energy drift {summary['energy_rel_drift']}, wall {summary['wall_s']:.3f} s",
+              file=sys.stderr)
+    if args.summary:
+        print(json.dumps({label: trajectory.summary() for label, trajectory in runs.items()}))
+    return EXIT_OK
 
 
 def _fail(message: str) -> int:

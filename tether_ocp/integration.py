@@ -19,7 +19,6 @@ import numpy as np
 
 from tether_ocp.model import TetherModel
 
-_TENSION_ATOL = 1.0  # scaled tension; IDAS leaves it out of the error test anyway
 INTEGRATORS = ("idas", "cvodes")
 CVODES_METHODS = ("adams", "bdf")
 
@@ -104,13 +103,14 @@ class GridIntegrator:
                  grid: np.ndarray, scaling: Scaling):
         self.grid = np.asarray(grid, dtype=float)
         self._integrator = _build(model, settings, scaling, list(self.grid[1:]), timed=False)
-        self._model, self._scaling = model, scaling
+        self._model, self._scaling, self._settings = model, scaling, settings
         self.stats: dict = {}
 
     def __call__(self, x0: np.ndarray, p: np.ndarray) -> np.ndarray:
         """States (len(grid), 12) in SI units; raises IntegrationError on failure."""
         x0 = ca.DM(np.asarray(x0, dtype=float).ravel())
-        states = _numeric(_advance, self._integrator, self._model, self._scaling, x0, p, p, 0.0)
+        states = _numeric(_advance, self._integrator, self._model, self._scaling,
+                          self._settings, x0, p, p, 0.0)
         self.stats = self._integrator.stats()
         return np.vstack([np.asarray(x0).T, states.T])
 
@@ -127,7 +127,7 @@ class Stepper:
                  outputs: int = 1):
         grid = [j / outputs for j in range(1, outputs + 1)]
         self._integrator = _build(model, settings, scaling, grid, timed=True)
-        self._model, self._scaling = model, scaling
+        self._model, self._scaling, self._settings = model, scaling, settings
 
     @property
     def stats(self) -> dict:
@@ -145,11 +145,11 @@ class Stepper:
             return x0[None, :]
         p_all = np.concatenate([p, [t0, h]])
         return _numeric(_advance, self._integrator, self._model, self._scaling,
-                        ca.DM(x0), ca.DM(p), ca.DM(p_all), t0).T
+                        self._settings, ca.DM(x0), ca.DM(p), ca.DM(p_all), t0).T
 
     def symbolic(self, x0: ca.MX, p: ca.MX, t0: float, h: float) -> ca.MX:
         """The state at t0 + h as an MX expression of x0 and p."""
-        out = _advance(self._integrator, self._model, self._scaling, x0, p,
+        out = _advance(self._integrator, self._model, self._scaling, self._settings, x0, p,
                        ca.vertcat(p, t0, h), t0)
         return out[:, -1]
 
@@ -168,14 +168,13 @@ def _build(model: TetherModel, settings: IntegratorSettings, scaling: Scaling,
         tau = ca.SX.sym("t")
         t_of, dt_dtau, p_all = tau, 1.0, p
     old = ca.vertcat(model.t, model.x, model.z)
-    new = ca.vertcat(t_of, s * y, scaling.tension_N * zeta)
+    new = ca.vertcat(t_of, s * y, _tension_unit(scaling, settings) * zeta)
     opts = {"reltol": settings.rtol, "max_num_steps": settings.max_num_steps}
     if settings.method == "idas":
         dae = {"x": y, "z": zeta, "p": p_all, "t": tau,
                "ode": dt_dtau * ca.substitute(model.xdot, old, new) / s,
-               "alg": ca.substitute(model.alg, old, new) / scaling.constraint}
-        opts.update({"abstolv": [settings.rtol] * 12 + [_TENSION_ATOL], "suppress_algebraic": True,
-                     "calc_ic": True})
+               "alg": ca.substitute(model.alg, old, new) * settings.rtol / scaling.constraint}
+        opts.update({"abstol": settings.rtol, "suppress_algebraic": True, "calc_ic": True})
         return ca.integrator("tether_idas", "idas", dae, 0.0, out_grid, opts)
     dae = {"x": y, "p": p_all, "t": tau,
            "ode": dt_dtau * ca.substitute(model.ode_expr, old[:13], new[:13]) / s}
@@ -185,14 +184,26 @@ def _build(model: TetherModel, settings: IntegratorSettings, scaling: Scaling,
 
 
 def _advance(integrator: ca.Function, model: TetherModel, scaling: Scaling,
-             x0, p, p_all, t_start):
+             settings: IntegratorSettings, x0, p, p_all, t_start):
     """Run the scaled integrator from the SI state x0 at t_start (DM or MX arguments)."""
     scales = ca.DM(scaling.states)
     args = {"x0": x0 / scales, "p": p_all}
     if integrator.name() == "tether_idas":
-        args["z0"] = model.tension(t_start, x0, p) / scaling.tension_N
+        args["z0"] = model.tension(t_start, x0, p) / _tension_unit(scaling, settings)
     xf = integrator(**args)["xf"]
     return xf * ca.repmat(scales, 1, xf.size2())
+
+
+def _tension_unit(scaling: Scaling, settings: IntegratorSettings) -> float:
+    """The tension (N) that IDAS's algebraic variable 1 stands for: T_scale / rtol.
+
+    With a scalar abstol = rtol on a variable of size rtol, IDAS's nonlinear solver
+    tolerates tension errors of about T_scale, i.e. the tension is left to the
+    differential states that carry it (it is out of the error test anyway).
+    An abstolv with a loose entry would say the same, but CasADi 3.8 does not pass
+    it on to IDAS's forward sensitivities (their error weights become 0).
+    """
+    return scaling.tension_N / settings.rtol
 
 
 def _numeric(function, *args) -> np.ndarray:

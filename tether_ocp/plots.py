@@ -43,3 +43,36 @@ def _break_wraps(angle_deg: np.ndarray) -> np.ndarray:
     broken = np.array(angle_deg, dtype=float)
     broken[1:][np.abs(np.diff(angle_deg)) > 180.0] = np.nan
     return broken
+
+
+def plot_correction_comparison(without: Trajectory, with_correction: Trajectory,
+                               path: str | PathLike, title: str | None = None) -> None:
+    """Save the paper's Fig. 10 layout: tether length and its percent error, without
+    (left) and with (right) state correction. On the right, dots mark the error just
+    before each correction, the drift it removed."""
+    fig, axes = plt.subplots(2, 2, sharex=True, figsize=(11, 7))
+    axes[0, 1].sharey(axes[0, 0])  # lengths on one scale: the drift shows against none
+    for column, trajectory in enumerate((without, with_correction)):
+        hours = trajectory.t_s / 3600.0
+        length = trajectory.length_m + trajectory.length_error_m
+        percent = 100.0 * trajectory.length_error_m / trajectory.length_m
+        label = trajectory.info.get("state_correction", "off")
+        axes[0, column].plot(hours, trajectory.length_m, "k--", lw=0.8, label="desired")
+        axes[0, column].plot(hours, length, lw=0.8, label="integrated")
+        axes[0, column].set_title(f"state correction: {label}")
+        axes[1, column].plot(hours, percent, lw=0.8, label="at the outputs")
+        if trajectory.corrections is not None:
+            before = trajectory.corrections["length_error_before_m"]
+            mask = trajectory.corrections["newton_iterations"] > 0
+            axes[1, column].plot(hours[mask], 100.0 * before[mask] / trajectory.length_m[mask],
+                                 ".", ms=2, label="before each correction")
+        axes[0, column].set_ylabel("tether length (m)")
+        axes[1, column].set_ylabel("length error (%)")
+        axes[1, column].set_xlabel("time (h)")
+        for ax in axes[:, column]:
+            ax.grid(True, alpha=0.3)
+            ax.legend(fontsize=8)
+    fig.suptitle(title or without.info.get("scenario", ""))
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)

@@ -44,29 +44,42 @@ def build_model(scenario: Scenario) -> TetherModel:
     )
 
 
-def initial_state(scenario: Scenario, model: TetherModel, p: np.ndarray) -> np.ndarray:
+def initial_state(scenario: Scenario, model: TetherModel, p, libration=None):
     """State x0 (12,) in the model's layout from the orbit elements and libration.
 
     The centre of mass takes the osculating elements (with the model's GM); the
     tether follows DESIGN.md's conventions. The local frame's turn about r_hat
     needs the centre of mass's acceleration, which depends weakly on d: it is
     evaluated at the tether placed with the orbital rate alone, then d is rebuilt.
+
+    Parameters
+    ----------
+    scenario, model : the scenario and its model.
+    p : parameter values, numbers or a CasADi symbol.
+    libration : optional (alpha, beta, alpha_dot, beta_dot) in rad and rad/s replacing
+        the scenario's; numbers or CasADi symbols.
+
+    Returns
+    -------
+    numpy array (12,) for numbers; a CasADi expression if anything is symbolic, so
+    the initial state can be differentiated (e.g. with respect to the angles).
     """
     orbit, lib = scenario.orbit, scenario.libration
+    if libration is None:
+        libration = (lib.alpha_rad, lib.beta_rad, lib.alpha_dot_rad_s, lib.beta_dot_rad_s)
     gm = p[model.params.names.index("gm_m3_s2")]
     r_cm, v_cm = elements_to_state(
         orbit.semi_major_axis_m, orbit.eccentricity, orbit.inclination_rad, orbit.raan_rad,
         orbit.arg_perigee_rad, orbit.true_anomaly_rad, gm,
     )
-    length, length_rate = (float(v) for v in model.length(0.0, p))
-    angles = (lib.alpha_rad, lib.beta_rad, lib.alpha_dot_rad_s, lib.beta_dot_rad_s)
+    length, length_rate = model.length(0.0, p)
 
-    def state(a_cm) -> np.ndarray:
-        d, d_dot = tether_vector(r_cm, v_cm, a_cm, length, length_rate, *angles)
-        return np.asarray(model.from_relative(ca.vertcat(r_cm, v_cm, d, d_dot), p)).ravel()
+    def state(a_cm):
+        d, d_dot = tether_vector(r_cm, v_cm, a_cm, length, length_rate, *libration)
+        return model.from_relative(ca.vertcat(r_cm, v_cm, d, d_dot), p)
 
-    a_cm = model.cm_acceleration(0.0, state(ca.DM.zeros(3)), p)
-    return state(a_cm)
+    x0 = state(model.cm_acceleration(0.0, state(ca.DM.zeros(3)), p))
+    return np.asarray(x0, dtype=float).ravel() if isinstance(x0, ca.DM) else x0
 
 
 def simulate(
