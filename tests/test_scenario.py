@@ -10,6 +10,7 @@ import pytest
 
 from tether_ocp.constants import GM_EARTH_M3_S2, R_EARTH_M
 from tether_ocp.scenario import (
+    Forces,
     Scenario,
     ScenarioError,
     load_scenario,
@@ -95,7 +96,9 @@ PAPER_CASES_3_ORBITS = {
 
 def test_all_shipped_scenarios_are_present():
     names = {p.stem for p in SHIPPED}
-    assert names >= PAPER_CASES_3_ORBITS | {"slack_retrograde_alphadot", "fig10_state_correction"}
+    assert names >= PAPER_CASES_3_ORBITS | {
+        "slack_retrograde_alphadot", "fig10_state_correction", "fig07_perturbed_baseline",
+        "fig08_perturbed_fig5", "fig09_perturbed_900km"}
 
 
 @pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.stem)
@@ -108,12 +111,12 @@ def test_shipped_scenario_loads(path):
     assert sc.orbit.eccentricity == 0.0
     assert sc.orbit.inclination_rad == pytest.approx(math.radians(51.0))
     assert sc.orbit.epoch == datetime(2004, 8, 16)
-    assert sc.forces.gravity == "point-mass"
+    assert sc.forces.gravity == ("GGM01C" if "perturbed" in path.stem else "point-mass")
     assert sc.propagation.integrator == "idas"
     if path.stem in PAPER_CASES_3_ORBITS:
         assert sc.propagation.output_step_s == 10.0
         assert sc.raw["propagation"]["duration_orbits"] == 3.0
-    altitude_km = 900.0 if path.stem == "fig09_baseline_900km" else 400.0
+    altitude_km = 900.0 if path.stem.startswith("fig09") else 400.0
     assert sc.orbit.semi_major_axis_m == pytest.approx(R_EARTH_M + altitude_km * 1e3, rel=1e-15)
 
 
@@ -144,7 +147,9 @@ def test_angles_and_rates_converted():
 def test_defaults_when_optional_tables_and_keys_are_absent(tmp_path):
     sc = _load(tmp_path, BASE)
     assert sc.description == ""
-    assert sc.forces.gravity == "point-mass"
+    assert sc.forces == Forces("point-mass") and not sc.forces.perturbed
+    assert (sc.satellites.area1_m2, sc.satellites.area2_m2, sc.satellites.cd1,
+            sc.satellites.cr2) == (0.25, 0.10, 2.2, 1.3)
     assert sc.libration.alpha_rad == sc.libration.beta_dot_rad_s == 0.0
     p = sc.propagation
     assert (p.integrator, p.cvodes_method, p.rtol, p.on_slack, p.layout) == (

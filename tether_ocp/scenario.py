@@ -22,12 +22,18 @@ from typing import Any
 
 from tether_ocp.constants import GM_EARTH_M3_S2, R_EARTH_M
 
+from tether_ocp.atmosphere import ATMOSPHERE_MODELS
 from tether_ocp.correction import CORRECTION_METRICS
+from tether_ocp.forces.drag import DEFAULT_AREA_M2, DEFAULT_CD
+from tether_ocp.forces.srp import DEFAULT_CR
+from tether_ocp.gravity_models import GRAVITY_MODELS, load_gravity_model
 from tether_ocp.integration import CVODES_METHODS as VALID_CVODES_METHODS
 from tether_ocp.integration import INTEGRATORS as VALID_INTEGRATORS
 from tether_ocp.model import LAYOUTS as VALID_LAYOUTS
 
-VALID_GRAVITY = ("point-mass",)
+VALID_GRAVITY = ("point-mass", *GRAVITY_MODELS)
+VALID_BODIES = ("sun", "moon")
+VALID_ATMOSPHERES = tuple(ATMOSPHERE_MODELS)
 VALID_STATE_CORRECTIONS = ("off", *CORRECTION_METRICS)
 VALID_ON_SLACK = ("stop", "continue")
 
@@ -47,10 +53,20 @@ class Satellites:
     ----------
     m1_kg, m2_kg : float
         Masses of satellite 1 and 2 (the tether runs from 1 to 2), kg.
+    area1_m2, area2_m2 : float
+        Cross-section areas for drag and solar radiation pressure, m^2.
+    cd1, cd2, cr1, cr2 : float
+        Drag and radiation-pressure coefficients (cannonball), dimensionless.
     """
 
     m1_kg: float
     m2_kg: float
+    area1_m2: float = DEFAULT_AREA_M2[1]
+    area2_m2: float = DEFAULT_AREA_M2[2]
+    cd1: float = DEFAULT_CD
+    cd2: float = DEFAULT_CD
+    cr1: float = DEFAULT_CR
+    cr2: float = DEFAULT_CR
 
 
 @dataclass(frozen=True)
@@ -121,9 +137,35 @@ class Forces:
     ----------
     gravity : str
         Gravity model, one of ``VALID_GRAVITY``.
+    degree, order : int or None
+        Truncation of a spherical-harmonic model (None for point-mass gravity).
+    third_body : tuple of str
+        Bodies whose attraction is included, from ``VALID_BODIES``.
+    srp : bool
+        Solar radiation pressure on or off.
+    drag : str or None
+        Atmosphere model from ``VALID_ATMOSPHERES``, or None for no drag.
+    ut1_utc_s : float
+        UT1 - UTC, s (Earth rotation angle).
+    polar_motion_x_rad, polar_motion_y_rad : float
+        Pole coordinates, rad.
     """
 
     gravity: str
+    degree: int | None = None
+    order: int | None = None
+    third_body: tuple[str, ...] = ()
+    srp: bool = False
+    drag: str | None = None
+    ut1_utc_s: float = 0.0
+    polar_motion_x_rad: float = 0.0
+    polar_motion_y_rad: float = 0.0
+
+    @property
+    def perturbed(self) -> bool:
+        """Whether any force beyond point-mass gravity is on."""
+        return (self.gravity != "point-mass" or bool(self.third_body) or self.srp
+                or self.drag is not None)
 
 
 @dataclass(frozen=True)
@@ -230,12 +272,17 @@ _Check = Callable[[Any], "str | None"]
 
 @dataclass(frozen=True)
 class _Key:
-    """Spec of one key: its type (float or str), whether required, default and range check."""
+    """Spec of one key: its type, whether required, default and range check.
+
+    ``kind`` is float, int, bool, str or list (a list of strings, each checked);
+    ``or_false`` also admits ``false`` for a str key (an option switched off).
+    """
 
     kind: type
     required: bool = False
     default: Any = None  # None with required=False: may be absent (exclusive pairs)
     check: _Check | None = None
+    or_false: bool = False
 
 
 @dataclass(frozen=True)
@@ -269,6 +316,10 @@ def _one_of(options: tuple[str, ...]) -> _Check:
     return check
 
 
+def _non_negative(value: int) -> str | None:
+    return None if value >= 0 else "must be >= 0"
+
+
 def _non_empty(value: str) -> str | None:
     return None if value.strip() else "must not be empty"
 
@@ -298,7 +349,16 @@ _TOP_KEYS = {
 
 _TABLES: dict[str, _Table] = {
     "satellites": _Table(
-        {"m1_kg": _Key(float, True, check=_positive), "m2_kg": _Key(float, True, check=_positive)},
+        {
+            "m1_kg": _Key(float, True, check=_positive),
+            "m2_kg": _Key(float, True, check=_positive),
+            "area1_m2": _Key(float, default=DEFAULT_AREA_M2[1], check=_positive),
+            "area2_m2": _Key(float, default=DEFAULT_AREA_M2[2], check=_positive),
+            "cd1": _Key(float, default=DEFAULT_CD, check=_positive),
+            "cd2": _Key(float, default=DEFAULT_CD, check=_positive),
+            "cr1": _Key(float, default=DEFAULT_CR, check=_within(1.0, 2.0)),
+            "cr2": _Key(float, default=DEFAULT_CR, check=_within(1.0, 2.0)),
+        },
         required=True,
     ),
     "tether": _Table({"length_m": _Key(float, True, check=_positive)}, required=True),
@@ -324,7 +384,19 @@ _TABLES: dict[str, _Table] = {
             "beta_dot_rad_s": _ZERO,
         }
     ),
-    "forces": _Table({"gravity": _Key(str, default="point-mass", check=_one_of(VALID_GRAVITY))}),
+    "forces": _Table(
+        {
+            "gravity": _Key(str, default="point-mass", check=_one_of(VALID_GRAVITY)),
+            "degree": _Key(int, check=_non_negative),
+            "order": _Key(int, check=_non_negative),
+            "third_body": _Key(list, default=[], check=_one_of(VALID_BODIES)),
+            "srp": _Key(bool, default=False),
+            "drag": _Key(str, default=False, check=_one_of(VALID_ATMOSPHERES), or_false=True),
+            "ut1_utc_s": _Key(float, default=0.0, check=_within(-1.0, 1.0)),
+            "polar_motion_x_arcsec": _Key(float, default=0.0, check=_within(-1.0, 1.0)),
+            "polar_motion_y_arcsec": _Key(float, default=0.0, check=_within(-1.0, 1.0)),
+        }
+    ),
     "propagation": _Table(
         {
             "duration_s": _Key(float, check=_positive),
@@ -380,9 +452,28 @@ def _coerce(source: str, table: str, key: str, spec: _Key, value: Any) -> Any:
         value = float(value)
         if not math.isfinite(value):
             raise _error(source, table, key, value, "must be a finite number")
+    elif spec.kind is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise _error(source, table, key, value, "must be an integer")
+    elif spec.kind is bool:
+        if not isinstance(value, bool):
+            raise _error(source, table, key, value, "must be true or false")
+    elif spec.kind is list:
+        if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+            raise _error(source, table, key, value, "must be a list of strings")
+        for item in value:
+            rule = spec.check(item) if spec.check else None
+            if rule:
+                raise _error(source, table, key, value, f"{_fmt(item)} {rule}")
+        if len(set(value)) != len(value):
+            raise _error(source, table, key, value, "lists a name twice")
+        return list(value)
+    elif spec.or_false and value is False:
+        return value
     elif not isinstance(value, str):
         hint = " (quote it)" if isinstance(value, (datetime, date, time)) else ""
-        raise _error(source, table, key, value, "must be a string" + hint)
+        alternative = " or false" if spec.or_false else ""
+        raise _error(source, table, key, value, f"must be a string{alternative}" + hint)
     rule = spec.check(value) if spec.check else None
     if rule:
         raise _error(source, table, key, value, rule)
@@ -406,7 +497,7 @@ def _validate_keys(
         elif spec.required:
             raise ScenarioError(f"{source}: missing required key {_label(table, key)}")
         elif spec.default is not None:
-            out[key] = spec.default
+            out[key] = copy.copy(spec.default)
     return out
 
 
@@ -490,6 +581,32 @@ def _build_propagation(raw: dict, semi_major_axis_m: float, source: str) -> Prop
     )
 
 
+def _build_forces(raw: dict, source: str) -> Forces:
+    gravity = raw["gravity"]
+    degree, order = raw.get("degree"), raw.get("order")
+    if gravity == "point-mass":
+        for key in ("degree", "order"):
+            if key in raw:
+                raise _error(source, "forces", key, raw[key],
+                             'applies to a spherical-harmonic gravity model, not "point-mass"')
+    else:
+        maximum = load_gravity_model(gravity).max_degree
+        degree = 12 if degree is None else degree
+        order = degree if order is None else order
+        if degree > maximum:
+            raise _error(source, "forces", "degree", degree,
+                         f"is above {gravity}'s maximum degree {maximum}")
+        if order > degree:
+            raise _error(source, "forces", "order", order, f"must be <= degree ({degree})")
+    arcsec = math.pi / (180.0 * 3600.0)
+    return Forces(
+        gravity=gravity, degree=degree, order=order, third_body=tuple(raw["third_body"]),
+        srp=raw["srp"], drag=raw["drag"] or None, ut1_utc_s=raw["ut1_utc_s"],
+        polar_motion_x_rad=raw["polar_motion_x_arcsec"] * arcsec,
+        polar_motion_y_rad=raw["polar_motion_y_arcsec"] * arcsec,
+    )
+
+
 def _deep_merge(base: dict, changes: Mapping) -> dict:
     """Merge ``changes`` into ``base`` (in place) table by table; return ``base``."""
     for key, value in changes.items():
@@ -530,7 +647,7 @@ def scenario_from_dict(data: Mapping, source: str = "<dict>") -> Scenario:
     return Scenario(
         name=raw["name"],
         description=raw["description"],
-        satellites=Satellites(raw["satellites"]["m1_kg"], raw["satellites"]["m2_kg"]),
+        satellites=Satellites(**raw["satellites"]),
         tether=Tether(raw["tether"]["length_m"]),
         orbit=orbit,
         libration=Libration(
@@ -539,7 +656,7 @@ def scenario_from_dict(data: Mapping, source: str = "<dict>") -> Scenario:
             alpha_dot_rad_s=lib["alpha_dot_rad_s"],
             beta_dot_rad_s=lib["beta_dot_rad_s"],
         ),
-        forces=Forces(raw["forces"]["gravity"]),
+        forces=_build_forces(raw["forces"], source),
         propagation=_build_propagation(raw["propagation"], orbit.semi_major_axis_m, source),
         source=source,
         raw=raw,

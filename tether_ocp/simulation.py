@@ -16,13 +16,19 @@ import numpy as np
 from scipy.optimize import brentq
 
 from tether_ocp.correction import StateCorrection
-from tether_ocp.forces import PointMassGravity
+from tether_ocp.atmosphere import atmosphere_model
+from tether_ocp.earth_orientation import EarthOrientation
+from tether_ocp.ephemeris import Ephemeris
+from tether_ocp.forces import (Drag, Geopotential, PointMassGravity, SolarRadiationPressure,
+                               ThirdBodyGravity)
+from tether_ocp.gravity_models import load_gravity_model
 from tether_ocp.integration import GridIntegrator, IntegratorSettings, Scaling, Stepper
 from tether_ocp.length import ConstantLength
 from tether_ocp.libration import tether_vector
 from tether_ocp.model import TetherModel
 from tether_ocp.orbit import elements_to_state
 from tether_ocp.scenario import Scenario
+from tether_ocp.timescales import Epoch
 from tether_ocp.trajectory import Trajectory
 
 SLACK_TIME_TOL_S = 1e-5
@@ -34,13 +40,35 @@ class SlackTetherError(ValueError):
 
 
 def build_model(scenario: Scenario) -> TetherModel:
-    """The symbolic model a scenario describes (forces, length profile, layout)."""
-    gravity = {"point-mass": PointMassGravity}[scenario.forces.gravity]()
+    """The symbolic model a scenario describes (forces, length profile, layout).
+
+    Forces that need the Sun (third body, radiation pressure, Harris-Priester drag)
+    share one DE405 ephemeris built for the scenario's duration.
+    """
+    forces, sats = scenario.forces, scenario.satellites
+    epoch = Epoch(scenario.orbit.epoch, forces.ut1_utc_s)
+    if forces.gravity == "point-mass":
+        gravity = PointMassGravity()
+    else:
+        orientation = EarthOrientation(epoch, forces.polar_motion_x_rad, forces.polar_motion_y_rad)
+        gravity = Geopotential(load_gravity_model(forces.gravity), forces.degree, forces.order,
+                               orientation.inertial_to_earth_fixed)
+    shared = [gravity]
+    needs_sun = forces.srp or forces.drag == "harris-priester" or forces.third_body
+    ephemeris = Ephemeris(epoch, scenario.propagation.duration_s) if needs_sun else None
+    shared += [getattr(ThirdBodyGravity, body)(ephemeris) for body in forces.third_body]
+    own: dict[int, list] = {1: [], 2: []}
+    for k, area, cd, cr in ((1, sats.area1_m2, sats.cd1, sats.cr1),
+                            (2, sats.area2_m2, sats.cd2, sats.cr2)):
+        if forces.srp:
+            own[k].append(SolarRadiationPressure(k, area_m2=area, cr=cr,
+                                                 sun_position=ephemeris.sun))
+        if forces.drag is not None:
+            own[k].append(Drag(k, area_m2=area, cd=cd, atmosphere=atmosphere_model(forces.drag),
+                               sun_position=ephemeris.sun if ephemeris else None))
     return TetherModel(
-        scenario.satellites.m1_kg, scenario.satellites.m2_kg,
-        forces1=[gravity], forces2=[gravity],
-        length=ConstantLength(scenario.tether.length_m),
-        layout=scenario.propagation.layout,
+        sats.m1_kg, sats.m2_kg, forces1=shared + own[1], forces2=shared + own[2],
+        length=ConstantLength(scenario.tether.length_m), layout=scenario.propagation.layout,
     )
 
 

@@ -8,6 +8,22 @@ symbols. Builders use only casadi operations, so the same code evaluates on SX
 """
 
 from tether_ocp.forces.base import Force
+from tether_ocp.forces.drag import DEFAULT_AREA_M2, DEFAULT_CD, Drag
+from tether_ocp.forces.geopotential import Geopotential, gravity_acceleration
 from tether_ocp.forces.point_mass import PointMassGravity
+from tether_ocp.forces.srp import DEFAULT_CR, SolarRadiationPressure, shadow_factor
+from tether_ocp.forces.third_body import ThirdBodyGravity
 
-__all__ = ["Force", "PointMassGravity"]
+__all__ = [
+    "DEFAULT_AREA_M2",
+    "DEFAULT_CD",
+    "DEFAULT_CR",
+    "Drag",
+    "Force",
+    "Geopotential",
+    "PointMassGravity",
+    "SolarRadiationPressure",
+    "ThirdBodyGravity",
+    "gravity_acceleration",
+    "shadow_factor",
+]

@@ -1,0 +1,200 @@
+"""Geocentric Sun and Moon from JPL DE405 as casadi expressions of the model time.
+
+The ephemeris' own Chebyshev segments (``de405`` package, read through
+``jplephem.ephem.Ephemeris``) that cover the run are turned into casadi
+polynomials at construction: each segment is a Clenshaw recurrence in its
+normalised time x = 2 (TDB - start) / length - 1, and ``ca.if_else`` switches
+between consecutive segments at their boundaries. The result is the ephemeris
+itself (to rounding, ~1e-8 m) at every t, differentiable in t, with no data
+looked up at evaluation time.
+
+Frames, units and time: positions are geometric (no light time or aberration),
+in metres, in the ICRF axes (DE405's frame, the package's inertial frame = GCRS
+axes). DE405's argument is TDB (strictly T_eph), taken from the UTC epoch by
+:class:`~tether_ocp.timescales.Epoch`; its linearised TDB adds < 4e-8 s over
+12 h, i.e. < 1e-4 m (Moon) and < 5e-3 m (Sun).
+
+DE405 gives the Moon geocentric and the Sun and the Earth-Moon barycentre (EMB)
+barycentric, so
+
+    moon = Moon - Earth,    sun = Sun - Earth,    Earth = EMB - Moon / (1 + EMRAT).
+
+Span: the expressions are exact on [0, span_s] (plus a 600 s pad that absorbs an
+integrator stepping past its end) and NaN beyond, so a run longer than the span
+fails loudly instead of extrapolating a polynomial. A numeric t outside
+[0, span_s] raises ValueError at once, and :meth:`Ephemeris.check_duration` lets
+an integration layer reject a too-long run before building anything.
+
+Gravitational parameters (DE405 constants, AU^3/day^2, AU = 149597870.691 km):
+GM_sun = GMS, GM_moon = GMB / (1 + EMRAT) (GMB is the Earth-Moon system's GM,
+EMRAT = GM_earth / GM_moon = 81.30056), converted to m^3/s^2.
+
+Source: Standish, "JPL Planetary and Lunar Ephemerides, DE405/LE405",
+JPL IOM 312.F-98-048 (1998).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import casadi as ca
+import de405
+import numpy as np
+from jplephem.ephem import Ephemeris as _JplEphemeris
+
+from tether_ocp.timescales import SECONDS_PER_DAY, Epoch
+
+OVERSHOOT_PAD_S = 600.0
+"""Time (s) past either end of the span over which the expressions stay exact."""
+
+_KM = 1000.0
+
+
+@functools.lru_cache(maxsize=1)
+def _de405() -> _JplEphemeris:
+    """DE405 through jplephem, loaded once per process (it caches the series it reads)."""
+    return _JplEphemeris(de405)
+
+
+class _ChebyshevTrack:
+    """One DE405 series (a body's 3 coordinates) over the segments touching [t_lo, t_hi].
+
+    ``coefficients`` has shape (n_sets, 3, n_coefficients) in km, sets of equal
+    length ``days`` starting at JD(TDB) ``start``.
+    """
+
+    def __init__(self, coefficients, start: float, days: float, epoch: Epoch, t_lo, t_hi):
+        n_sets = coefficients.shape[0]
+        tdb1, tdb2 = epoch.jd_tdb
+        base = tdb1 - start  # exact for the half-integer day part erfa gives in jd1
+        rate = 1.0 + epoch.tdb_rate  # TDB seconds per model second
+        first = math.floor((base + tdb2 + rate * t_lo / SECONDS_PER_DAY) / days)
+        last = math.floor((base + tdb2 + rate * t_hi / SECONDS_PER_DAY) / days)
+        if first < 0 or last >= n_sets:
+            raise ValueError("outside the ephemeris' coverage")
+        self.segments = []  # (index, offset of t = 0 from the segment start in days)
+        for k in range(first, last + 1):
+            offset_days = (base - k * days) + tdb2
+            self.segments.append((k, offset_days))
+        self._coefficients = [ca.DM(_KM * coefficients[k]) for k, _ in self.segments]
+        self._scale = 2.0 * rate / (days * SECONDS_PER_DAY)  # dx/dt
+        self._shifts = [2.0 * offset / days - 1.0 for _, offset in self.segments]
+        # model times of the interior boundaries (start of segments 2..n)
+        self.boundaries_s = [
+            -offset * SECONDS_PER_DAY / rate for _, offset in self.segments[1:]
+        ]
+
+    def position(self, t):
+        """Position (3,) in m: the segment polynomials switched at the boundaries."""
+        pieces = [
+            _clenshaw(coefficients, self._scale * t + shift)
+            for coefficients, shift in zip(self._coefficients, self._shifts)
+        ]
+        value = pieces[-1]
+        for boundary, piece in zip(reversed(self.boundaries_s), reversed(pieces[:-1])):
+            value = ca.if_else(t < boundary, piece, value)
+        return value
+
+
+def _clenshaw(coefficients: ca.DM, x):
+    """sum_k c_k T_k(x) for the columns c_k of ``coefficients`` (3, n)."""
+    n = coefficients.shape[1]
+    b1 = ca.DM.zeros(3)
+    b2 = ca.DM.zeros(3)
+    for k in range(n - 1, 0, -1):
+        b1, b2 = coefficients[:, k] + 2 * x * b1 - b2, b1
+    return coefficients[:, 0] + x * b1 - b2
+
+
+class Ephemeris:
+    """Geocentric Sun and Moon (m, ICRF axes) from DE405 over the model times [0, span_s].
+
+    Parameters
+    ----------
+    epoch : scenario epoch (t = 0); TDB is taken from it.
+    span_s : length of the run (s) the expressions must cover, > 0.
+
+    Attributes
+    ----------
+    gm_sun_m3_s2, gm_moon_m3_s2, gm_earth_m3_s2 : DE405's GMs (m^3/s^2); see module
+        docstring for how the Moon's and the Earth's follow from GMB and EMRAT.
+    emrat : Earth/Moon mass ratio of DE405.
+    name : ``"DE405"``.
+
+    Raises
+    ------
+    ValueError
+        If span_s is not positive and finite, or the span leaves DE405's
+        coverage (JD 2305424.5 to 2525008.5, years 1600-2200).
+    """
+
+    name = "DE405"
+
+    def __init__(self, epoch: Epoch, span_s: float):
+        span_s = float(span_s)
+        if not (math.isfinite(span_s) and span_s > 0):
+            raise ValueError(f"span_s = {span_s} s must be positive and finite")
+        self.epoch = epoch
+        self.span_s = span_s
+        jpl = _de405()
+        au_m = float(jpl.AU) * _KM
+        per_day2 = au_m**3 / SECONDS_PER_DAY**2
+        self.emrat = float(jpl.EMRAT)
+        gm_earth_moon = float(jpl.GMB) * per_day2
+        self.gm_sun_m3_s2 = float(jpl.GMS) * per_day2
+        self.gm_moon_m3_s2 = gm_earth_moon / (1.0 + self.emrat)
+        self.gm_earth_m3_s2 = gm_earth_moon * self.emrat / (1.0 + self.emrat)
+        self._earth_share = 1.0 / (1.0 + self.emrat)
+
+        t_lo, t_hi = -OVERSHOOT_PAD_S, span_s + OVERSHOOT_PAD_S
+        self._t_lo, self._t_hi = t_lo, t_hi
+        tracks = {}
+        for body in ("moon", "sun", "earthmoon"):
+            coefficients = jpl.load(body)
+            days = (float(jpl.jomega) - float(jpl.jalpha)) / coefficients.shape[0]
+            try:
+                tracks[body] = _ChebyshevTrack(
+                    coefficients, float(jpl.jalpha), days, epoch, t_lo, t_hi
+                )
+            except ValueError:
+                raise ValueError(
+                    f"the span [0, {span_s}] s from {epoch.utc.isoformat()} UTC leaves "
+                    f"DE405's coverage (JD(TDB) {float(jpl.jalpha)} to {float(jpl.jomega)})"
+                ) from None
+        self._tracks = tracks
+
+    def check_duration(self, duration_s: float) -> None:
+        """Raise ValueError unless a run of ``duration_s`` seconds from t = 0 fits the span."""
+        if not 0 <= float(duration_s) <= self.span_s:
+            raise ValueError(
+                f"a run of {duration_s} s does not fit the ephemeris span [0, {self.span_s}] s;"
+                " build the Ephemeris with a longer span_s"
+            )
+
+    def moon(self, t):
+        """Geocentric Moon (3,) in m at model time t (s)."""
+        self._check_time(t)
+        return self._covered(t, self._tracks["moon"].position(t))
+
+    def sun(self, t):
+        """Geocentric Sun (3,) in m at model time t (s)."""
+        self._check_time(t)
+        tracks = self._tracks
+        earth = tracks["earthmoon"].position(t) - self._earth_share * tracks["moon"].position(t)
+        return self._covered(t, tracks["sun"].position(t) - earth)
+
+    def _covered(self, t, value):
+        inside = ca.logic_and(t >= self._t_lo, t <= self._t_hi)
+        return ca.if_else(inside, value, ca.DM.nan(3))
+
+    def _check_time(self, t) -> None:
+        if isinstance(t, (ca.SX, ca.MX)):
+            return
+        values = np.asarray(ca.DM(t)).ravel()
+        if values.size != 1:
+            raise ValueError(f"t must be a scalar, got {values.size} values")
+        if not 0 <= values[0] <= self.span_s:
+            raise ValueError(
+                f"t = {values[0]} s is outside the ephemeris span [0, {self.span_s}] s"
+            )
