@@ -138,7 +138,8 @@ def test_fig10_correction_does_not_worsen_the_energy(fig10_runs, metric):
         return x, CorrectionInfo(0, 0.0, np.zeros(12))
 
     states, _, _ = _propagate_with_correction(
-        model, IntegratorSettings(rtol=FIG10.propagation.rtol), scaling, identity, x0, p, grid, 1)
+        model, IntegratorSettings(rtol=FIG10.propagation.rtol), scaling, identity, x0, p, grid, 1,
+        [])
     restarts_only = Trajectory.from_states(
         model, p, grid, states, scenario=FIG10, slack_t_s=None, stopped_at_slack=False,
         steps=0, wall_s=0.0, build_s=0.0).summary()["energy_rel_drift"]

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from tether_ocp.compiled import BuildInfo, cached
 from tether_ocp.model import TetherModel
 
 INTEGRATORS = ("idas", "cvodes")
@@ -102,7 +103,8 @@ class GridIntegrator:
     def __init__(self, model: TetherModel, settings: IntegratorSettings,
                  grid: np.ndarray, scaling: Scaling):
         self.grid = np.asarray(grid, dtype=float)
-        self._integrator = _build(model, settings, scaling, list(self.grid[1:]), timed=False)
+        self._integrator, self.build_info = _build(model, settings, scaling,
+                                                   list(self.grid[1:]), timed=False)
         self._model, self._scaling, self._settings = model, scaling, settings
         self.stats: dict = {}
 
@@ -110,7 +112,7 @@ class GridIntegrator:
         """States (len(grid), 12) in SI units; raises IntegrationError on failure."""
         x0 = ca.DM(np.asarray(x0, dtype=float).ravel())
         states = _numeric(_advance, self._integrator, self._model, self._scaling,
-                          self._settings, x0, p, p, 0.0)
+                          self._settings, x0, ca.DM(p), (), 0.0)
         self.stats = self._integrator.stats()
         return np.vstack([np.asarray(x0).T, states.T])
 
@@ -126,7 +128,7 @@ class Stepper:
     def __init__(self, model: TetherModel, settings: IntegratorSettings, scaling: Scaling,
                  outputs: int = 1):
         grid = [j / outputs for j in range(1, outputs + 1)]
-        self._integrator = _build(model, settings, scaling, grid, timed=True)
+        self._integrator, self.build_info = _build(model, settings, scaling, grid, timed=True)
         self._model, self._scaling, self._settings = model, scaling, settings
 
     @property
@@ -143,24 +145,29 @@ class Stepper:
         x0 = np.asarray(x0, dtype=float).ravel()
         if h == 0.0:
             return x0[None, :]
-        p_all = np.concatenate([p, [t0, h]])
         return _numeric(_advance, self._integrator, self._model, self._scaling,
-                        self._settings, ca.DM(x0), ca.DM(p), ca.DM(p_all), t0).T
+                        self._settings, ca.DM(x0), ca.DM(p), (t0, h), t0).T
 
     def symbolic(self, x0: ca.MX, p: ca.MX, t0: float, h: float) -> ca.MX:
         """The state at t0 + h as an MX expression of x0 and p."""
         out = _advance(self._integrator, self._model, self._scaling, self._settings, x0, p,
-                       ca.vertcat(p, t0, h), t0)
+                       (t0, h), t0)
         return out[:, -1]
 
 
 def _build(model: TetherModel, settings: IntegratorSettings, scaling: Scaling,
-           out_grid: list[float], timed: bool) -> ca.Function:
-    """CasADi integrator on the scaled variables; if ``timed``, t = t0 + h tau, tau in [0, 1]."""
-    s = scaling.states
+           out_grid: list[float], timed: bool) -> tuple[ca.Function, BuildInfo]:
+    """CasADi integrator on the scaled variables; if ``timed``, t = t0 + h tau, tau in [0, 1].
+
+    Compiled and cached (see :mod:`tether_ocp.compiled`) unless that is switched off.
+    """
+    # The scales are parameters, not constants: one compiled model serves every
+    # initial state (Monte Carlo, sensitivities) without a rebuild.
+    scales = ca.SX.sym("scales", 14)  # 12 states, the tension unit, the constraint
+    s, tension_unit, constraint_scale = scales[:12], scales[12], scales[13]
     y = ca.SX.sym("y", 12)
     zeta = ca.SX.sym("zeta")
-    p = model.params.symbol
+    p = ca.vertcat(model.params.symbol, scales)
     if timed:
         t0, h, tau = ca.SX.sym("t0"), ca.SX.sym("h"), ca.SX.sym("tau")
         t_of, dt_dtau, p_all = t0 + h * tau, h, ca.vertcat(p, t0, h)
@@ -168,28 +175,39 @@ def _build(model: TetherModel, settings: IntegratorSettings, scaling: Scaling,
         tau = ca.SX.sym("t")
         t_of, dt_dtau, p_all = tau, 1.0, p
     old = ca.vertcat(model.t, model.x, model.z)
-    new = ca.vertcat(t_of, s * y, _tension_unit(scaling, settings) * zeta)
+    new = ca.vertcat(t_of, s * y, tension_unit * zeta)
     opts = {"reltol": settings.rtol, "max_num_steps": settings.max_num_steps}
     if settings.method == "idas":
         dae = {"x": y, "z": zeta, "p": p_all, "t": tau,
                "ode": dt_dtau * ca.substitute(model.xdot, old, new) / s,
-               "alg": ca.substitute(model.alg, old, new) * settings.rtol / scaling.constraint}
+               "alg": ca.substitute(model.alg, old, new) * settings.rtol / constraint_scale}
         opts.update({"abstol": settings.rtol, "suppress_algebraic": True, "calc_ic": True})
-        return ca.integrator("tether_idas", "idas", dae, 0.0, out_grid, opts)
-    dae = {"x": y, "p": p_all, "t": tau,
-           "ode": dt_dtau * ca.substitute(model.ode_expr, old[:13], new[:13]) / s}
-    opts.update({"abstol": settings.rtol, "linear_multistep_method": settings.cvodes_method,
-                 "nonlinear_solver_iteration": "newton"})
-    return ca.integrator("tether_cvodes", "cvodes", dae, 0.0, out_grid, opts)
+    else:
+        dae = {"x": y, "p": p_all, "t": tau,
+               "ode": dt_dtau * ca.substitute(model.ode_expr, old[:13], new[:13]) / s}
+        opts.update({"abstol": settings.rtol, "linear_multistep_method": settings.cvodes_method,
+                     "nonlinear_solver_iteration": "newton"})
+    name = f"tether_{settings.method}"
+    solver = settings.method
+    model_text = ca.Function("dae", [dae[k] for k in dae if k not in ("ode", "alg")],
+                             [dae[k] for k in ("ode", "alg") if k in dae]).serialize()
+    key = "\n".join([solver, model_text, repr(out_grid), repr(sorted(opts.items()))])
+    return cached(name, key, lambda jit: ca.integrator(name, solver, dae, 0.0, out_grid,
+                                                        {**opts, **jit}))
 
 
 def _advance(integrator: ca.Function, model: TetherModel, scaling: Scaling,
-             settings: IntegratorSettings, x0, p, p_all, t_start):
-    """Run the scaled integrator from the SI state x0 at t_start (DM or MX arguments)."""
+             settings: IntegratorSettings, x0, p, timing, t_start):
+    """Run the scaled integrator from the SI state x0 at t_start (DM or MX arguments).
+
+    ``timing`` is (t0, h) for a timed integrator, () for a grid one.
+    """
     scales = ca.DM(scaling.states)
+    unit = _tension_unit(scaling, settings)
+    p_all = ca.vertcat(p, scales, unit, scaling.constraint, *timing)
     args = {"x0": x0 / scales, "p": p_all}
     if integrator.name() == "tether_idas":
-        args["z0"] = model.tension(t_start, x0, p) / _tension_unit(scaling, settings)
+        args["z0"] = model.tension(t_start, x0, p) / unit
     xf = integrator(**args)["xf"]
     return xf * ca.repmat(scales, 1, xf.size2())
 

@@ -22,6 +22,7 @@ from tether_ocp.ephemeris import Ephemeris
 from tether_ocp.forces import (Drag, Geopotential, PointMassGravity, SolarRadiationPressure,
                                ThirdBodyGravity)
 from tether_ocp.gravity_models import load_gravity_model
+from tether_ocp.compiled import BuildInfo
 from tether_ocp.integration import GridIntegrator, IntegratorSettings, Scaling, Stepper
 from tether_ocp.length import ConstantLength
 from tether_ocp.libration import tether_vector
@@ -152,12 +153,14 @@ def simulate(
     settings = IntegratorSettings(prop.integrator, prop.rtol, prop.cvodes_method)
     grid = output_grid(prop.duration_s, prop.output_step_s)
     scaling = Scaling.at_initial_state(model, x0, p)
-    stepper = Stepper(model, settings, scaling)
+    builds: list[BuildInfo] = []
     if prop.state_correction == "off":
         integrator = GridIntegrator(model, settings, grid, scaling)
+        builds.append(integrator.build_info)
     else:
         correction = StateCorrection(model, prop.state_correction, scaling)
     build_s = time.perf_counter() - start
+    built_before_run = len(builds)
 
     say(f"{scenario.name}: {prop.integrator} rtol {prop.rtol:g}, state correction "
         f"{prop.state_correction}, {len(grid)} outputs over {grid[-1]:.0f} s")
@@ -168,13 +171,15 @@ def simulate(
     else:
         every = int(round(prop.correction_interval_s / prop.output_step_s))
         states, corrections, steps = _propagate_with_correction(
-            model, settings, scaling, correction, x0, p, grid, every)
-    wall_s = time.perf_counter() - start
+            model, settings, scaling, correction, x0, p, grid, every, builds)
+    wall_s = time.perf_counter() - start - sum(b.build_s for b in builds[built_before_run:])
     tension = _tension_series(model, grid, states, p)
 
     times, slack_t = grid, None
     crossing = _first_sign_change(tension)
     if crossing is not None:
+        stepper = Stepper(model, settings, scaling)
+        builds.append(stepper.build_info)
         slack_t, slack_x = _locate_zero(model, stepper, grid, states, p, crossing)
         say(f"tether goes slack at t = {slack_t:.3f} s")
         if on_slack == "stop":
@@ -185,11 +190,20 @@ def simulate(
     return Trajectory.from_states(
         model, p, times, states, scenario=scenario, slack_t_s=slack_t,
         stopped_at_slack=slack_t is not None and on_slack == "stop",
-        steps=steps, wall_s=wall_s, build_s=build_s, corrections=corrections,
+        steps=steps, wall_s=wall_s,
+        build_s=build_s + sum(b.build_s for b in builds[built_before_run:]),
+        corrections=corrections, cache_hit=_cache_hit(builds),
     )
 
 
-def _propagate_with_correction(model, settings, scaling, correction, x0, p, grid, every):
+def _cache_hit(builds: list[BuildInfo]) -> bool | None:
+    """True if every compiled Function came from the cache; None if nothing was compiled."""
+    compiled = [b for b in builds if b.compiled]
+    return all(b.cache_hit for b in compiled) if compiled else None
+
+
+def _propagate_with_correction(model, settings, scaling, correction, x0, p, grid, every,
+                               builds):
     """States on the grid, corrected after every ``every`` output steps, and a record.
 
     Each stretch between corrections is one integration (a multistep method must
@@ -207,6 +221,7 @@ def _propagate_with_correction(model, settings, scaling, correction, x0, p, grid
         n = min(every, len(grid) - 1 - k)
         if n not in steppers:
             steppers[n] = Stepper(model, settings, scaling, outputs=n)
+            builds.append(steppers[n].build_info)
         stretch = steppers[n].outputs(rows[-1], p, grid[k], grid[k + n] - grid[k])
         steps += int(steppers[n].stats["nsteps"])
         k += n

@@ -48,7 +48,8 @@ class Trajectory:
     status : ``"completed"`` or ``"slack"`` (stopped at the first slack instant).
     message : one line for the user.
     slack_t_s : first time the tension reaches zero, s, or None.
-    steps, wall_s, build_s : integrator steps, integration and set-up wall times (s).
+    steps, wall_s, build_s : integrator steps, integration and set-up wall times (s);
+        ``build_s`` includes compiling or loading the compiled functions.
     corrections : with state correction, per output: ``newton_iterations``,
         ``length_error_before_m``, ``rate_error_before_m_s`` (the constraint errors the
         correction removed), ``cm_shift_m`` (how far it moved the centre of mass) and
@@ -83,7 +84,8 @@ class Trajectory:
                     states: np.ndarray, *, scenario: "Scenario", slack_t_s: float | None,
                     stopped_at_slack: bool, steps: int, wall_s: float,
                     build_s: float,
-                    corrections: dict[str, np.ndarray] | None = None) -> "Trajectory":
+                    corrections: dict[str, np.ndarray] | None = None,
+                    cache_hit: bool | None = None) -> "Trajectory":
         """Evaluate every output quantity of the model's states (n, 12) at times t_s."""
         n = len(t_s)
         xs = states.T
@@ -121,7 +123,8 @@ class Trajectory:
             wall_s=wall_s, build_s=build_s, corrections=corrections,
             info={"scenario": scenario.name, "integrator": prop.integrator,
                   "cvodes_method": prop.cvodes_method, "rtol": prop.rtol,
-                  "layout": prop.layout, "state_correction": prop.state_correction},
+                  "layout": prop.layout, "state_correction": prop.state_correction,
+                  "cache_hit": cache_hit},
         )
 
     # ------------------------------------------------------------------ tables

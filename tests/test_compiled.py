@@ -1,0 +1,63 @@
+"""The compiled hot path: built once, cached on disk, same numbers as the virtual machine."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import tether_ocp
+from tether_ocp import compiled
+
+SCENARIO = tether_ocp.load_scenario(
+    Path(__file__).parents[1] / "scenarios" / "fig05_beta20_alphadot.toml"
+).updated({"propagation": {"duration_s": 3000.0}})
+
+
+@pytest.fixture
+def compiling(tmp_path, monkeypatch):
+    monkeypatch.setenv("TETHER_OCP_COMPILE", "1")
+    monkeypatch.setenv("TETHER_OCP_CACHE", str(tmp_path))
+    monkeypatch.delenv("TETHER_OCP_CC", raising=False)
+    if compiled.compiler() is None:
+        pytest.skip("no C compiler on this machine")
+    return tmp_path
+
+
+def test_second_run_loads_the_compiled_model_from_the_cache(compiling):
+    first = tether_ocp.simulate(SCENARIO)
+    second = tether_ocp.simulate(SCENARIO)
+    files = list(compiling.glob("tether_idas-*.casadi"))
+    print(f"cold build {first.build_s:.2f} s, warm {second.build_s:.2f} s")
+    assert first.summary()["cache_hit"] is False and second.summary()["cache_hit"] is True
+    assert len(files) == 1
+    assert second.build_s < first.build_s
+    np.testing.assert_array_equal(first.tension_N, second.tension_N)
+
+
+def test_compiled_and_interpreted_give_the_same_trajectory(compiling, monkeypatch):
+    fast = tether_ocp.simulate(SCENARIO)
+    monkeypatch.setenv("TETHER_OCP_COMPILE", "0")
+    slow = tether_ocp.simulate(SCENARIO)
+    assert slow.summary()["cache_hit"] is None
+    peak = np.max(np.abs(slow.tension_N))
+    assert np.max(np.abs(fast.tension_N - slow.tension_N)) < 1e-10 * peak
+
+
+def test_a_changed_model_is_a_new_cache_entry(compiling):
+    tether_ocp.simulate(SCENARIO)
+    other = tether_ocp.simulate(SCENARIO.updated({"satellites": {"m2_kg": 6.0}}))
+    # masses are parameters, not constants: the same compiled model serves
+    assert other.summary()["cache_hit"] is True
+    tether_ocp.simulate(SCENARIO.updated({"propagation": {"rtol": 1e-11}}))
+    assert len(list(compiling.glob("tether_idas-*.casadi"))) == 2
+
+
+def test_without_a_compiler_the_virtual_machine_runs_with_one_warning(compiling, monkeypatch):
+    monkeypatch.setenv("TETHER_OCP_CC", "no-such-compiler-here")
+    monkeypatch.setattr(compiled, "_warned", False)
+    with pytest.warns(RuntimeWarning, match="no C compiler found"):
+        trajectory = tether_ocp.simulate(SCENARIO)
+    assert trajectory.summary()["cache_hit"] is None
+    assert not list(compiling.glob("*.casadi"))

@@ -1,0 +1,102 @@
+"""Compiled C for the hot path, cached on disk.
+
+CasADi generates C for a Function (an integrator's DAE and its derivatives, the
+state correction), the system compiler builds it (``jit`` with the ``shell``
+compiler), and the compiled Function is saved with the binary embedded
+(``jit_serialize = "embed"``) under a key that hashes the symbolic model, the
+options and the CasADi version. The next run with the same model loads that file
+instead of compiling.
+
+Environment:
+    TETHER_OCP_COMPILE  "0" runs CasADi's virtual machine instead (no compiler needed);
+    TETHER_OCP_CACHE    the cache directory (default ~/.cache/tether_ocp);
+    TETHER_OCP_CC       the C compiler (default gcc, else cc).
+When no compiler is found the virtual machine is used, with one warning.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import tempfile
+import threading
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import casadi as ca
+
+COMPILER_FLAGS = ("-O2",)
+_LOCK = threading.Lock()  # jit writes its sources into the working directory
+_warned = False
+
+
+@dataclass(frozen=True)
+class BuildInfo:
+    """How a Function came to be: compiled now, loaded from the cache, or interpreted."""
+
+    compiled: bool
+    cache_hit: bool | None
+    build_s: float
+
+
+def compiler() -> str | None:
+    """The C compiler command, or None (then the virtual machine is used)."""
+    if os.environ.get("TETHER_OCP_COMPILE", "1") == "0":
+        return None
+    preferred = os.environ.get("TETHER_OCP_CC")
+    for name in ([preferred] if preferred else ["gcc", "cc"]):
+        if shutil.which(name):
+            return name
+    global _warned
+    if not _warned:
+        warnings.warn("tether_ocp: no C compiler found (gcc, cc, or $TETHER_OCP_CC); running "
+                      "CasADi's virtual machine, which is slower", RuntimeWarning, stacklevel=3)
+        _warned = True
+    return None
+
+
+def cache_dir() -> Path:
+    """Where compiled Functions are kept."""
+    return Path(os.environ.get("TETHER_OCP_CACHE", Path.home() / ".cache" / "tether_ocp"))
+
+
+def cached(name: str, key_material: str, build: Callable[[dict], ca.Function]
+           ) -> tuple[ca.Function, BuildInfo]:
+    """A compiled Function from the cache, or built with ``build(jit_options)`` and stored.
+
+    ``key_material`` must determine the Function completely (e.g. the serialized
+    symbolic model and the options); ``build`` receives the CasADi options that
+    switch on compilation (an empty dict when running the virtual machine).
+    """
+    import time
+
+    start = time.perf_counter()
+    cc = compiler()
+    if cc is None:
+        return build({}), BuildInfo(False, None, time.perf_counter() - start)
+    digest = hashlib.sha256("\n".join(
+        [key_material, ca.__version__, cc, *COMPILER_FLAGS]).encode()).hexdigest()[:20]
+    path = cache_dir() / f"{name}-{digest}.casadi"
+    if path.exists():
+        try:
+            return ca.Function.load(str(path)), BuildInfo(True, True, time.perf_counter() - start)
+        except RuntimeError:  # a truncated or foreign file: rebuild it
+            path.unlink(missing_ok=True)
+    options = {"jit": True, "compiler": "shell", "jit_serialize": "embed",
+               "jit_options": {"compiler": cc, "flags": list(COMPILER_FLAGS), "verbose": False}}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    partial = path.with_suffix(f".{os.getpid()}.tmp")
+    with _LOCK, tempfile.TemporaryDirectory(prefix="tether_ocp_jit_") as scratch:
+        here = os.getcwd()
+        os.chdir(scratch)
+        try:
+            function = build(options)
+            function.save(str(partial))  # embeds the compiled library
+            del function  # CasADi removes its scratch files while they still exist
+        finally:
+            os.chdir(here)
+    partial.replace(path)  # atomic: a concurrent reader sees the whole file or none
+    return ca.Function.load(str(path)), BuildInfo(True, False, time.perf_counter() - start)
