@@ -153,9 +153,9 @@ def test_defaults_when_optional_tables_and_keys_are_absent(tmp_path):
     assert sc.libration.alpha_rad == sc.libration.beta_dot_rad_s == 0.0
     p = sc.propagation
     assert (p.integrator, p.cvodes_method, p.rtol, p.on_slack, p.layout) == (
-        "idas", "adams", 1e-12, "stop", "relative",
+        "idas", "adams", 3e-13, "stop", "relative",
     )
-    assert sc.raw["libration"]["beta_deg"] == 0.0 and sc.raw["propagation"]["rtol"] == 1e-12
+    assert sc.raw["libration"]["beta_deg"] == 0.0 and sc.raw["propagation"]["rtol"] == 3e-13
 
 
 def test_ints_accepted_for_floats(tmp_path):

@@ -41,7 +41,7 @@ class IntegratorSettings:
     """
 
     method: str = "idas"
-    rtol: float = 1e-12
+    rtol: float = 3e-13
     cvodes_method: str = "adams"
     max_num_steps: int = 100_000
 
