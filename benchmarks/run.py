@@ -1,0 +1,240 @@
+"""Work-precision benchmark: our integrators against SciPy (and heyoka) on the same model.
+
+    python benchmarks/run.py [--quick] [--out benchmarks/results]
+
+writes ``work_precision.json`` and ``work_precision.png`` (error against wall time, log-log)
+and prints the speed ratios. Cases: fig05 with point-mass gravity for 12 h, fig07 (GGM01C
+12x12, Sun, Moon, SRP, drag) for 12 h. Error: max relative tension error and max satellite
+position error against a reference at the tightest setting: SciPy's DOP853 at rtol 2.3e-14 on
+the NumPy model, cross-checked against IDAS and CVODES-Adams at 1e-13 (and heyoka at 1e-16 on
+the point-mass case).
+Wall time: median of at least 5 runs after a warm-up; one-time builds are reported apart.
+Our integrators run compiled (warm cache); the peers are in benchmarks/numpy_model.py and
+benchmarks/heyoka_model.py.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import resource
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+
+import tether_ocp  # noqa: E402
+import numpy_model  # noqa: E402
+
+SCENARIOS = HERE.parent / "scenarios"
+CASES = {
+    "fig05_point_mass_12h": ("fig05_beta20_alphadot.toml", {"duration_s": 43200.0}),
+    "fig07_perturbed_12h": ("fig07_perturbed_baseline.toml", {}),
+}
+OURS = {"idas": ("idas", "adams"), "cvodes-adams": ("cvodes", "adams"),
+        "cvodes-bdf": ("cvodes", "bdf")}
+REFERENCE_RTOL = 2.3e-14  # SciPy's floor, 100 eps
+
+
+def _scenario(case: str):
+    file, propagation = CASES[case]
+    return tether_ocp.load_scenario(SCENARIOS / file).updated({"propagation": propagation})
+
+
+def _errors(tension, r1, r2, reference) -> tuple[float, float]:
+    t_err = float(np.max(np.abs(tension - reference["tension"])) / np.max(np.abs(reference["tension"])))
+    p_err = float(max(np.max(np.linalg.norm(r1 - reference["r1"], axis=1)),
+                      np.max(np.linalg.norm(r2 - reference["r2"], axis=1))))
+    return t_err, p_err
+
+
+def _ours(scenario, method: str, rtol: float, runs: int) -> dict:
+    integrator, cvodes_method = OURS[method]
+    sc = scenario.updated({"propagation": {"integrator": integrator, "cvodes_method": cvodes_method,
+                                           "rtol": rtol}})
+    first = tether_ocp.simulate(sc)  # builds or loads the compiled integrator
+    warm = tether_ocp.simulate(sc)  # warm-up
+    walls = [tether_ocp.simulate(sc).wall_s for _ in range(runs)]
+    return {"trajectory": warm, "wall_s": statistics.median(walls), "walls": walls,
+            "build_s": first.build_s, "warm_build_s": warm.build_s,
+            "cache_hit_first": first.summary()["cache_hit"], "steps": warm.steps}
+
+
+def _scipy(scenario, method: str, rtol: float, runs: int, grid) -> dict:
+    rhs, y0 = numpy_model.build_rhs(scenario)
+    scales = np.abs(y0).reshape(4, 3).max(axis=1).repeat(3)
+    scales[6:] = np.maximum(scales[6:], 1e-3)
+    options = dict(method=method, t_eval=grid, rtol=rtol, atol=rtol * scales,
+                   vectorized=method == "Radau")
+    solve_ivp(rhs, (grid[0], grid[-1]), y0, **options)  # warm-up
+    walls, solution = [], None
+    for _ in range(runs):
+        start = time.perf_counter()
+        solution = solve_ivp(rhs, (grid[0], grid[-1]), y0, **options)
+        walls.append(time.perf_counter() - start)
+    if not solution.success:
+        raise RuntimeError(f"{method} rtol {rtol}: {solution.message}")
+    y = solution.y
+    tension = np.asarray(rhs.__self__.tension(grid, y)).ravel()
+    return {"y": y.T, "tension": tension, "wall_s": statistics.median(walls), "walls": walls,
+            "nfev": int(solution.nfev)}
+
+
+def _satellites(y, m1, m2):
+    mu = m2 / (m1 + m2)
+    return y[:, 0:3] - mu * y[:, 6:9], y[:, 0:3] + (1 - mu) * y[:, 6:9]
+
+
+def _peak_memory_fig07_1s() -> dict:
+    code = ("import resource, tether_ocp; from pathlib import Path; "
+            f"s = tether_ocp.load_scenario(Path({str(SCENARIOS)!r}) / 'fig07_perturbed_baseline.toml')"
+            ".updated({'propagation': {'output_step_s': 1.0}}); t = tether_ocp.simulate(s); "
+            "print(len(t.t_s), resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)")
+    for _ in range(2):  # the first run may compile; measure the warm one
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                             check=True)
+    outputs, kib = out.stdout.split()
+    return {"outputs": int(outputs), "peak_rss_MiB": int(kib) / 1024}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="fewer tolerances and runs")
+    parser.add_argument("--out", type=Path, default=HERE / "results")
+    args = parser.parse_args(argv)
+    runs = 5
+    rtols = [1e-8, 1e-10, 1e-12] if args.quick else [1e-6, 1e-8, 1e-10, 1e-11, 1e-12, 1e-13]
+    peer_rtols = [1e-8, 1e-10] if args.quick else [1e-8, 1e-10, 1e-12]
+    args.out.mkdir(parents=True, exist_ok=True)
+    results = {"machine": {"cpus": os.cpu_count(), "platform": platform.platform(),
+                           "processor": platform.processor(), "python": sys.version.split()[0]},
+               "cases": {}}
+    for case in CASES:
+        scenario = _scenario(case)
+        m1, m2 = scenario.satellites.m1_kg, scenario.satellites.m2_kg
+        print(f"== {case}", flush=True)
+        grid = tether_ocp.simulation.output_grid(scenario.propagation.duration_s,
+                                                 scenario.propagation.output_step_s)
+        dop = _scipy(scenario, "DOP853", REFERENCE_RTOL, 1, grid)
+        r1, r2 = _satellites(dop["y"], m1, m2)
+        reference = {"tension": dop["tension"], "r1": r1, "r2": r2}
+        rows = []
+        cross = {}
+        for method in ("idas", "cvodes-adams"):
+            check = _ours(scenario, method, 1e-13, 1)["trajectory"]
+            cross[f"{method} 1e-13"] = _errors(check.tension_N, check.r1_m, check.r2_m, reference)
+        if case.startswith("fig05"):
+            import heyoka_model
+
+            if heyoka_model.available():
+                out = heyoka_model.propagate(scenario, grid, 1e-16)
+                cross["heyoka 1e-16"] = _errors(out["tension"], *_satellites(out["y"], m1, m2),
+                                                reference)
+        print(f"reference cross-checks (tension, position m): {cross}", flush=True)
+        for method in OURS:
+            for rtol in rtols:
+                run = _ours(scenario, method, rtol, runs)
+                tr = run["trajectory"]
+                t_err, p_err = _errors(tr.tension_N, tr.r1_m, tr.r2_m, reference)
+                rows.append({"method": method, "rtol": rtol, "wall_s": run["wall_s"],
+                             "tension_error": t_err, "position_error_m": p_err,
+                             "steps": run["steps"], "build_s": run["build_s"],
+                             "warm_build_s": run["warm_build_s"]})
+                print(f"{method:13s} rtol {rtol:.0e}: {run['wall_s']:.4f} s, tension error "
+                      f"{t_err:.1e}, position error {p_err:.1e} m", flush=True)
+        for method in ("DOP853", "Radau"):
+            for rtol in peer_rtols:
+                if method == "Radau" and rtol < 1e-10:
+                    continue  # Radau's error control stalls below ~1e-10 (order 5)
+                run = _scipy(scenario, method, rtol, runs, grid)
+                t_err, p_err = _errors(run["tension"], *_satellites(run["y"], m1, m2), reference)
+                rows.append({"method": f"scipy-{method}", "rtol": rtol, "wall_s": run["wall_s"],
+                             "tension_error": t_err, "position_error_m": p_err,
+                             "nfev": run["nfev"]})
+                print(f"scipy-{method:7s} rtol {rtol:.0e}: {run['wall_s']:.4f} s, tension error "
+                      f"{t_err:.1e}, position error {p_err:.1e} m", flush=True)
+        if case.startswith("fig05"):
+            rows += _heyoka_rows(scenario, grid, reference, m1, m2, runs)
+        results["cases"][case] = {"reference_cross_checks": cross, "rows": rows,
+                                  "ratios": _ratios(rows)}
+        print(f"ratios: {results['cases'][case]['ratios']}", flush=True)
+    results["peak_memory_fig07_12h_1s_output"] = _peak_memory_fig07_1s()
+    (args.out / "work_precision.json").write_text(json.dumps(results, indent=1))
+    _plot(results, args.out / "work_precision.png")
+    print(f"wrote {args.out / 'work_precision.json'} and work_precision.png")
+    return 0
+
+
+def _heyoka_rows(scenario, grid, reference, m1, m2, runs) -> list[dict]:
+    import heyoka_model
+
+    if not heyoka_model.available():
+        print("heyoka not installed: skipped (pip install heyoka)")
+        return []
+    rows = []
+    for tol in (1e-9, 1e-11, 1e-13, 1e-15):
+        walls, out = [], None
+        heyoka_model.propagate(scenario, grid, tol)  # warm-up (and JIT)
+        for _ in range(runs):
+            out = heyoka_model.propagate(scenario, grid, tol)
+            walls.append(out["wall_s"])
+        t_err, p_err = _errors(out["tension"], *_satellites(out["y"], m1, m2), reference)
+        rows.append({"method": "heyoka", "rtol": tol, "wall_s": statistics.median(walls),
+                     "tension_error": t_err, "position_error_m": p_err})
+        print(f"heyoka        tol {tol:.0e}: {statistics.median(walls):.4f} s, tension error "
+              f"{t_err:.1e}, position error {p_err:.1e} m", flush=True)
+    return rows
+
+
+def _ratios(rows: list[dict]) -> dict:
+    """For each tension-error target, the fastest wall time of each family that meets it."""
+    out = {}
+    for target in (1e-6, 1e-8, 1e-10):
+        best = {}
+        for row in rows:
+            family = "ours" if not row["method"].startswith(("scipy", "heyoka")) else row["method"]
+            if row["tension_error"] <= target:
+                best[family] = min(best.get(family, np.inf), row["wall_s"])
+        if "ours" in best:
+            out[f"{target:.0e}"] = {
+                "ours_s": best["ours"],
+                **{f"{k}_over_ours": best[k] / best["ours"] for k in best if k != "ours"}}
+    return out
+
+
+def _plot(results: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    cases = results["cases"]
+    fig, axes = plt.subplots(1, len(cases), figsize=(6 * len(cases), 5))
+    for ax, (case, data) in zip(np.atleast_1d(axes), cases.items()):
+        methods = dict.fromkeys(row["method"] for row in data["rows"])
+        for method in methods:
+            rows = sorted((r for r in data["rows"] if r["method"] == method),
+                          key=lambda r: r["wall_s"])
+            ax.loglog([r["wall_s"] for r in rows], [max(r["tension_error"], 1e-16) for r in rows],
+                      "o-", label=method, ms=4)
+        ax.set_xlabel("wall time (s), median of 5")
+        ax.set_ylabel("max relative tension error")
+        ax.set_title(case)
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
