@@ -22,7 +22,7 @@ from tether_ocp.ephemeris import Ephemeris
 from tether_ocp.forces import (Drag, Geopotential, PointMassGravity, SolarRadiationPressure,
                                ThirdBodyGravity)
 from tether_ocp.gravity_models import load_gravity_model
-from tether_ocp.compiled import BuildInfo
+from tether_ocp.compiled import BuildInfo, compiler
 from tether_ocp.integration import GridIntegrator, IntegratorSettings, Scaling, Stepper
 from tether_ocp.length import ConstantLength
 from tether_ocp.libration import tether_vector
@@ -154,6 +154,8 @@ def simulate(
     grid = output_grid(prop.duration_s, prop.output_step_s)
     scaling = Scaling.at_initial_state(model, x0, p)
     builds: list[BuildInfo] = []
+    if compiler() is not None:
+        say("building the compiled integrator (cached after the first run of a model)")
     if prop.state_correction == "off":
         integrator = GridIntegrator(model, settings, grid, scaling)
         builds.append(integrator.build_info)
