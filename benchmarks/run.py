@@ -236,9 +236,10 @@ def _plot(results: dict, path: Path) -> None:
     for ax, (case, data) in zip(np.atleast_1d(axes), cases.items()):
         methods = dict.fromkeys(row["method"] for row in data["rows"])
         for method in methods:
-            rows = sorted((r for r in data["rows"] if r["method"] == method),
+            rows = sorted((r for r in data["rows"]  # the reference itself has error 0
+                           if r["method"] == method and r["tension_error"] > 0),
                           key=lambda r: r["wall_s"])
-            ax.loglog([r["wall_s"] for r in rows], [max(r["tension_error"], 1e-16) for r in rows],
+            ax.loglog([r["wall_s"] for r in rows], [r["tension_error"] for r in rows],
                       "o-", label=method, ms=4)
         ax.set_xlabel("wall time (s), median of 5")
         ax.set_ylabel("max relative tension error")
