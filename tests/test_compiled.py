@@ -61,3 +61,12 @@ def test_without_a_compiler_the_virtual_machine_runs_with_one_warning(compiling,
         trajectory = tether_ocp.simulate(SCENARIO)
     assert trajectory.summary()["cache_hit"] is None
     assert not list(compiling.glob("*.casadi"))
+
+
+def test_state_correction_is_compiled_and_cached_too(compiling):
+    scenario = SCENARIO.updated({"propagation": {"state_correction": "mass",
+                                                 "output_step_s": 300.0}})
+    first, second = tether_ocp.simulate(scenario), tether_ocp.simulate(scenario)
+    assert len(list(compiling.glob("state_correction-*.casadi"))) == 1
+    assert first.summary()["cache_hit"] is False and second.summary()["cache_hit"] is True
+    assert second.summary()["length_error_max_m"] < 1e-13

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from tether_ocp.compiled import cached
 from tether_ocp.integration import Scaling
 from tether_ocp.model import TetherModel
 
@@ -101,11 +102,12 @@ class StateCorrection:
             steps.append(ca.norm_inf(moved / ca.DM(scaling.states)))
             w_k = w_next
         dx_final = dx_of(w_k[:12], x, p)
-        self.function = ca.Function(
-            "state_correction", [x, t, p],
-            [x + dx_final, dx_final, ca.horzcat(*residuals), ca.horzcat(*steps)],
-            ["x", "t", "p"], ["x_corrected", "dx", "residuals", "steps"],
-        )
+        outputs = [x + dx_final, dx_final, ca.horzcat(*residuals), ca.horzcat(*steps)]
+        names = (["x", "t", "p"], ["x_corrected", "dx", "residuals", "steps"])
+        key = ca.Function("state_correction", [x, t, p], outputs, *names).serialize()
+        self.function, self.build_info = cached(
+            "state_correction", key,
+            lambda jit: ca.Function("state_correction", [x, t, p], outputs, *names, jit))
 
     @staticmethod
     def _sqrt_weights(metric: str, satellites: ca.SX, p) -> ca.SX:

@@ -161,6 +161,7 @@ def simulate(
         builds.append(integrator.build_info)
     else:
         correction = StateCorrection(model, prop.state_correction, scaling)
+        builds.append(correction.build_info)
     build_s = time.perf_counter() - start
     built_before_run = len(builds)
 
