@@ -6,8 +6,11 @@ the ODE with the tension eliminated (Adams, like the paper's ode113, or BDF).
 SUNDIALS controls component i to ``rtol |y_i| + atol``. The state mixes 7e6 m
 positions with a 10 m tether, so both integrators work on nondimensional states
 y = x / s with a scale s per component (position ~|r|, velocity ~|v|, tether ~L,
-tether rate ~L max(n, |d'|/L)) and atol = rtol on y; the tension is scaled by its
-initial value and, for IDAS, left out of the error test (``suppress_algebraic``).
+tether rate ~L max(n, |d'|/L)) and atol = rtol on y. IDAS leaves the tension out
+of its error test (``suppress_algebraic``), works on it in units of T0/rtol (see
+``_tension_unit``) and computes consistent initial derivatives (``calc_ic``; CasADi
+otherwise starts it from xdot = 0 and tight tolerances fail at t = 0). The scales
+are parameters of the integrator, so a compiled integrator serves any initial state.
 """
 
 from __future__ import annotations
