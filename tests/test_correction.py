@@ -19,9 +19,7 @@ FIG10 = tether_ocp.load_scenario(SCENARIOS / "fig10_state_correction.toml")
 
 
 def _setup(scenario=FIG10):
-    model = tether_ocp.build_model(scenario)
-    p = model.params.values()
-    x0 = tether_ocp.initial_state(scenario, model, p)
+    model, p, x0 = tether_ocp.prepare(scenario)
     return model, p, x0, Scaling.at_initial_state(model, x0, p)
 
 

@@ -24,9 +24,7 @@ FIG07 = tether_ocp.load_scenario(SCENARIOS / "fig07_perturbed_baseline.toml")
 
 
 def _initial(scenario=FIG07):
-    model = tether_ocp.build_model(scenario)
-    p = model.params.values()
-    x0 = tether_ocp.initial_state(scenario, model, p)
+    model, p, x0 = tether_ocp.prepare(scenario)
     sats = np.asarray(model.to_satellites(x0, p)).ravel()
     return model, p, x0, sats
 

@@ -65,9 +65,7 @@ def mean_motion(sc: tether_ocp.Scenario) -> float:
 
 def relative_initial_state(sc: tether_ocp.Scenario):
     """(r_cm, v_cm, d, d_dot) at t = 0 from the package's initial_state, and the params."""
-    model = tether_ocp.build_model(sc)
-    p = model.params.values()
-    x0 = tether_ocp.initial_state(sc, model, p)
+    model, p, x0 = tether_ocp.prepare(sc)
     y = np.asarray(model.to_relative(x0, p)).ravel()
     return (y[0:3], y[3:6], y[6:9], y[9:12]), dict(zip(model.params.names, p)), model
 

@@ -35,9 +35,7 @@ def test_slack_is_detected_and_stops_the_run(slack_case):
 def test_slack_time_is_located_to_a_millisecond(slack_case):
     """An independent integration from t = 0 finds T > 0 1 ms before and T < 0 1 ms after."""
     t_slack = _run(slack_case).slack_t_s
-    model = tether_ocp.build_model(slack_case)
-    p = model.params.values()
-    x0 = tether_ocp.initial_state(slack_case, model, p)
+    model, p, x0 = tether_ocp.prepare(slack_case)
     settings = IntegratorSettings(rtol=slack_case.propagation.rtol)
     stepper = Stepper(model, settings, Scaling.at_initial_state(model, x0, p))
     before, after = (float(model.tension(t, stepper(x0, p, 0.0, t), p))

@@ -11,7 +11,8 @@ Quick use::
 from tether_ocp.integration import IntegrationError
 from tether_ocp.model import TetherModel
 from tether_ocp.scenario import Scenario, ScenarioError, load_scenario, scenario_from_dict
-from tether_ocp.simulation import SlackTetherError, build_model, initial_state, simulate
+from tether_ocp.simulation import (SlackTetherError, build_model, initial_state, prepare,
+                                   simulate)
 from tether_ocp.trajectory import COLUMNS, Trajectory
 
 __all__ = [
@@ -25,6 +26,7 @@ __all__ = [
     "build_model",
     "initial_state",
     "load_scenario",
+    "prepare",
     "scenario_from_dict",
     "simulate",
 ]

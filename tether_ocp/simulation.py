@@ -111,6 +111,13 @@ def initial_state(scenario: Scenario, model: TetherModel, p, libration=None):
     return np.asarray(x0, dtype=float).ravel() if isinstance(x0, ca.DM) else x0
 
 
+def prepare(scenario: Scenario) -> tuple[TetherModel, np.ndarray, np.ndarray]:
+    """The scenario's model, its nominal parameter vector p and the initial state x0 (12,)."""
+    model = build_model(scenario)
+    p = model.params.values()
+    return model, p, initial_state(scenario, model, p)
+
+
 def simulate(
     scenario: Scenario,
     *,
@@ -140,9 +147,7 @@ def simulate(
         raise ValueError(f"on_slack = {on_slack!r}: must be 'stop' or 'continue'")
 
     start = time.perf_counter()
-    model = build_model(scenario)
-    p = model.params.values()
-    x0 = initial_state(scenario, model, p)
+    model, p, x0 = prepare(scenario)
     tension0 = float(model.tension(0.0, x0, p))
     if not tension0 > 0:
         raise SlackTetherError(
