@@ -539,14 +539,18 @@ class NumpyTetherModel:
         numerator = _dot3(d_dot, d_dot) + _dot3(d, delta_a)
         return numerator / (_dot3(d, d) / self.length * self.inverse_mass_sum)
 
-    def rhs(self, t, y) -> np.ndarray:
-        """dy/dt for y (12,) or (12, k) at time t (s since the epoch; a scalar, or (k,))."""
+    def _columns_and_accelerations(self, t, y):
+        """y as (12, k), whether it came as (12,), and the accelerations a1, a2 (3, k)."""
         y = np.asarray(y, dtype=float)
         flat = y.ndim == 1
         if flat:
             y = y[:, None]
-        r1, v1, r2, v2 = self._split(y)
-        a1, a2 = self.accelerations(t, r1, v1, r2, v2)
+        a1, a2 = self.accelerations(t, *self._split(y))
+        return y, flat, a1, a2
+
+    def rhs(self, t, y) -> np.ndarray:
+        """dy/dt for y (12,) or (12, k) at time t (s since the epoch; a scalar, or (k,))."""
+        y, flat, a1, a2 = self._columns_and_accelerations(t, y)
         d, d_dot = y[6:9], y[9:12]
         delta_a = a2 - a1
         T = self._tension(d, d_dot, delta_a)
@@ -561,17 +565,11 @@ class NumpyTetherModel:
 
     def tension(self, t, y):
         """Tether tension (N): a float for y (12,), an array (k,) for y (12, k)."""
-        y = np.asarray(y, dtype=float)
-        flat = y.ndim == 1
-        if flat:
-            y = y[:, None]
-        r1, v1, r2, v2 = self._split(y)
-        a1, a2 = self.accelerations(t, r1, v1, r2, v2)
+        y, flat, a1, a2 = self._columns_and_accelerations(t, y)
         T = self._tension(y[6:9], y[9:12], a2 - a1)
         return float(T[0]) if flat else T
 
 
-_LAST: list[NumpyTetherModel] = []
 
 
 def build_rhs(scenario) -> tuple[Callable, np.ndarray]:
@@ -588,8 +586,6 @@ def build_rhs(scenario) -> tuple[Callable, np.ndarray]:
         :class:`NumpyTetherModel`, with ``tension(t, y)``).
     y0 : (12,) initial state in the relative layout, from ``tether_ocp.initial_state`` (the
         package's own orbit and libration set-up: it is not what is benchmarked).
-
-    The model built last also backs the module-level :func:`tension`.
     """
     import tether_ocp
 
@@ -598,12 +594,4 @@ def build_rhs(scenario) -> tuple[Callable, np.ndarray]:
     p = package.params.values()
     y0 = np.asarray(package.to_relative(tether_ocp.initial_state(scenario, package, p), p),
                     dtype=float).reshape(12)
-    _LAST[:] = [model]
     return model.rhs, y0
-
-
-def tension(t, y):
-    """Tension (N) at (t, y) with the model of the last :func:`build_rhs` call."""
-    if not _LAST:
-        raise RuntimeError("call build_rhs(scenario) first")
-    return _LAST[0].tension(t, y)

@@ -131,10 +131,6 @@ def test_tension_matches_package(case):
           f"(T from {min(tensions):.3e} to {max(tensions):.3e} N)")
     assert min(tensions) > 0  # the samples are taut: relative errors mean something
     assert max(errors) <= TENSION_RTOL
-    # the module-level function uses the model built last
-    numpy_model.build_rhs(case.scenario)
-    assert numpy_model.tension(case.times[0], case.states[:, 0]) == case.numpy.tension(
-        case.times[0], case.states[:, 0])
 
 
 def test_vectorised_equals_columns(case):

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 import tether_ocp
-from tether_ocp.correction import CorrectionError, CorrectionInfo, StateCorrection
+from tether_ocp.correction import (CorrectionError, CorrectionInfo, StateCorrection,
+                                   propagate_corrected)
 from tether_ocp.integration import IntegratorSettings, Scaling, Stepper
 from tether_ocp.simulation import _propagate_with_correction, output_grid
 from tether_ocp.trajectory import Trajectory
@@ -159,8 +160,8 @@ def test_derivative_through_the_corrected_propagation():
     alpha = ca.MX.sym("alpha")
     x = tether_ocp.initial_state(scenario, model, p,
                                  (alpha, lib.beta_rad, lib.alpha_dot_rad_s, lib.beta_dot_rad_s))
-    for t0, t1 in zip(*(lambda g: (g[:-1], g[1:]))(output_grid(120.0, 20.0))):
-        x = correction.symbolic(stepper.symbolic(x, p, t0, t1 - t0), t1, p)
+    x = propagate_corrected(stepper.symbolic, correction.symbolic, x, p,
+                            output_grid(120.0, 20.0))[-1]
     d_final = ca.Function("d_final", [alpha], [model.to_relative(x, p)[6:9]])
     d_alpha = ca.Function("dd_dalpha", [alpha], [ca.jacobian(d_final(alpha), alpha)])
     a0, h = 0.2, 1e-4
