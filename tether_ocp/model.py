@@ -82,20 +82,21 @@ class TetherModel:
         self.length_expr = length.length(t, p)
         length_rate = ca.jacobian(self.length_expr, t)
         if layout == "relative":
-            d, d_dot = x[6:9], x[9:12]  # the tether vector is a state: no cancellation
+            # the centre of mass and the tether vector are states: no cancellation
+            r_cm, v_cm, d, d_dot = x[0:3], x[3:6], x[6:9], x[9:12]
             r1, v1, r2, v2 = _relative_to_satellites(x, m2 / m)
         else:
             r1, v1, r2, v2 = x[0:3], x[3:6], x[6:9], x[9:12]
+            r_cm, v_cm = (m1 * r1 + m2 * r2) / m, (m1 * v1 + m2 * v2) / m
             d, d_dot = r2 - r1, v2 - v1
         a1 = self._sum_accelerations(self.forces1, r1, v1, t, p)
         a2 = self._sum_accelerations(self.forces2, r2, v2, t, p)
+        a_cm = (m1 * a1 + m2 * a2) / m
         pull = tension * d / self.length_expr  # tether force on m1, N
         if layout == "relative":
             # The centre-of-mass equation has no T (the tether is internal), and the
             # relative one adds the tension to the small gravity difference only.
-            self.xdot = ca.vertcat(
-                x[3:6], (m1 * a1 + m2 * a2) / m, d_dot, (a2 - a1) - pull * (1 / m1 + 1 / m2)
-            )
+            self.xdot = ca.vertcat(v_cm, a_cm, d_dot, (a2 - a1) - pull * (1 / m1 + 1 / m2))
         else:
             self.xdot = ca.vertcat(v1, a1 + pull / m1, v2, a2 - pull / m2)
 
@@ -128,7 +129,7 @@ class TetherModel:
         )
         self.to_relative = ca.Function(
             "to_relative", xp,
-            [ca.vertcat((m1 * r1 + m2 * r2) / m, (m1 * v1 + m2 * v2) / m, d, d_dot)],
+            [ca.vertcat(r_cm, v_cm, d, d_dot)],
             xn, ["y"],
         )
         y = self.x  # read as (r_cm, v_cm, d, d')
@@ -138,7 +139,7 @@ class TetherModel:
             ["y", "p"], ["x"],
         )
         self.cm_acceleration = ca.Function(
-            "cm_acceleration", tp, [(m1 * a1 + m2 * a2) / m], names, ["a_cm"]
+            "cm_acceleration", tp, [a_cm], names, ["a_cm"]
         )
         potentials = [self._potential(self.forces1, r1, t, p), self._potential(self.forces2, r2, t, p)]
         self.central_forces_only = all(
@@ -149,7 +150,6 @@ class TetherModel:
         )
         self.energy = self.energy_change = None
         if self.conservative:
-            v_cm = x[3:6] if layout == "relative" else (m1 * v1 + m2 * v2) / m
             energy = (0.5 * m * ca.dot(v_cm, v_cm) + 0.5 * (m1 * m2 / m) * ca.dot(d_dot, d_dot)
                       + m1 * potentials[0] + m2 * potentials[1])
             dx = ca.SX.sym("dx", 12)
