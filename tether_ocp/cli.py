@@ -38,7 +38,6 @@ def _parser() -> argparse.ArgumentParser:
                               description="Propagate a scenario (TOML) and write its results.")
     run.add_argument("scenario", type=Path, help="scenario TOML file")
     run.add_argument("--out", type=Path, help="write the trajectory table (.csv or .nc)")
-    run.add_argument("--plot", type=Path, help="write a PNG plot of tension and libration")
     run.add_argument("--summary", action="store_true",
                      help="print the summary as one JSON object on stdout")
     run.add_argument("--continue-on-slack", action="store_true",
@@ -49,10 +48,11 @@ def _parser() -> argparse.ArgumentParser:
     compare.add_argument("scenario", type=Path, help="scenario TOML file")
     compare.add_argument("--metric", choices=CORRECTION_METRICS,
                          help="correction metric (default: the scenario's, else paper)")
-    compare.add_argument("--plot", type=Path, help="write the comparison plot (PNG)")
     compare.add_argument("--summary", action="store_true",
                          help='print {"without": {...}, "with": {...}} as one JSON object')
     for sub in (run, compare):
+        sub.add_argument("--plot", type=Path, help="write the plot (PNG): tension and "
+                         "libration for run, tether length and its error for correction")
         sub.add_argument("--set", dest="overrides", action="append", default=[],
                          metavar="TABLE.KEY=VALUE",
                          help="override a scenario value, e.g. propagation.duration_s=3600 "

@@ -21,6 +21,7 @@ import os
 import shutil
 import tempfile
 import threading
+import time
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -71,8 +72,6 @@ def cached(name: str, key_material: str, build: Callable[[dict], ca.Function]
     symbolic model and the options); ``build`` receives the CasADi options that
     switch on compilation (an empty dict when running the virtual machine).
     """
-    import time
-
     start = time.perf_counter()
     cc = compiler()
     if cc is None:

@@ -28,7 +28,7 @@ from tether_ocp.length import ConstantLength
 from tether_ocp.libration import tether_vector
 from tether_ocp.model import TetherModel
 from tether_ocp.orbit import elements_to_state
-from tether_ocp.scenario import Scenario
+from tether_ocp.scenario import VALID_ON_SLACK, Scenario
 from tether_ocp.timescales import Epoch
 from tether_ocp.trajectory import Trajectory
 
@@ -143,8 +143,8 @@ def simulate(
     say = progress or (lambda message: None)
     prop = scenario.propagation
     on_slack = on_slack or prop.on_slack
-    if on_slack not in ("stop", "continue"):
-        raise ValueError(f"on_slack = {on_slack!r}: must be 'stop' or 'continue'")
+    if on_slack not in VALID_ON_SLACK:
+        raise ValueError(f"on_slack = {on_slack!r}: must be one of {', '.join(VALID_ON_SLACK)}")
 
     start = time.perf_counter()
     model, p, x0 = prepare(scenario)
