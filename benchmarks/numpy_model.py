@@ -30,16 +30,18 @@ Harris-Priester (or exponential) atmosphere at the first-order ellipsoidal heigh
 
 Why the arithmetic follows the package's operation order
 --------------------------------------------------------
-d'' is the small difference a2 - a1 (~1e-5 m/s^2) of two ~8.7 m/s^2 accelerations. One
-rounding unit of a_k (1.8e-15 m/s^2) is then 1e-10 of d'', in either implementation: a
-correct evaluation in any other order differs from the package's by ~7e-10 relative in d''
-(measured on fig03). To agree to 1e-12, the gravity terms here use the same sequence of
-IEEE operations that CasADi evaluates, including its construction-time simplifications:
-|r|^3 = sqrt(s) s with s = (x^2 + y^2) + z^2; a constant times a (constant x expression)
-product is folded into one constant; sums of the spherical-harmonic terms run in the
-package's order, sequentially (``np.add.accumulate``, never BLAS or pairwise sums); 3x3
-products are written out left to right (no FMA). Forces below ~1e-5 m/s^2 only need the
-same formulas: their rounding is far below a_k's.
+d'' is the small difference a2 - a1 (~1e-5 m/s^2) of two ~8.7 m/s^2 accelerations. Formed by
+subtraction, one rounding unit of a_k (1.8e-15 m/s^2) would be 1e-10 of d'' (4e-10 in the
+tension on fig07, measured); like the package, this model forms the central term's difference
+without cancellation (:func:`_tidal_difference`) and subtracts only the rest (harmonics and
+the small forces, <= 1.2e-2 m/s^2). What remains is rounding of order 1e-16 of d''. The
+gravity terms also use the sequence of IEEE operations that CasADi evaluates, including its
+construction-time simplifications: |r|^3 = sqrt(s) s with s = (x^2 + y^2) + z^2; a constant
+times a (constant x expression) product is folded into one constant; sums of the
+spherical-harmonic terms run in the package's order, sequentially (``np.add.accumulate``,
+never BLAS or pairwise sums); 3x3 products are written out left to right (no FMA). That makes
+most blocks agree bit for bit, so a difference in a test points at the formulas, not at
+rounding. Forces below ~1e-5 m/s^2 only need the same formulas.
 
 Public: :func:`build_rhs` -> (rhs, y0); ``rhs(t, y)`` takes y of shape (12,) or (12, k)
 (``solve_ivp(..., vectorized=True)``); :func:`tension` and :class:`NumpyTetherModel`.
@@ -78,8 +80,20 @@ def _point_mass(gm: float, r: np.ndarray) -> np.ndarray:
     return -((gm * r) / cube)
 
 
+def _tidal_difference(gm: float, r_cm: np.ndarray, d: np.ndarray, mu: float) -> np.ndarray:
+    """a(r2) - a(r1) of point-mass gravity without cancellation (3, k), m/s^2, for
+    r1 = r_cm - mu d, r2 = r_cm + (1 - mu) d: |r2|^3 - |r1|^3 is formed from
+    |r2|^2 - |r1|^2 = d.(2 r_cm + (1 - 2 mu) d), never as a difference of large numbers."""
+    r1, r2 = r_cm - mu * d, r_cm + (1.0 - mu) * d
+    s1, s2 = _dot3(r1, r1), _dot3(r2, r2)
+    n1, n2 = np.sqrt(s1), np.sqrt(s2)
+    c1, c2 = s1 * n1, s2 * n2
+    cube_gap = _dot3(d, 2.0 * r_cm + (1.0 - 2.0 * mu) * d) / (n1 + n2) * ((s1 + n1 * n2) + s2)
+    return -gm * (d * ((1.0 - mu) / c2 + mu / c1) - r_cm * (cube_gap / (c1 * c2)))
+
+
 class _Geopotential:
-    """Spherical-harmonic gravity (central term included), Earth-fixed frame.
+    """The harmonics of spherical-harmonic gravity (degree >= 1, no central term), Earth-fixed.
 
     Normalized Cunningham recursion for V_nm + i W_nm = (R/r)^(n+1) Pbar_nm(sin phi) e^(i m lambda)
     in Cartesian coordinates (Montenbruck & Gill 2000, eqs. 3.29-3.33, normalization folded
@@ -123,7 +137,7 @@ class _Geopotential:
 
         # weights[component, V or W, n, m]
         w = np.zeros((3, 2, nn, mm))
-        for n in range(degree + 1):
+        for n in range(1, degree + 1):  # the central term (n = 0) is _point_mass's
             for m in range(min(n, order) + 1):
                 c, s = float(C[n, m]), float(S[n, m])
                 k4 = math.sqrt((2 * n + 1) * (n + m + 1) * (n - m + 1) / (2 * n + 3))
@@ -467,9 +481,10 @@ class NumpyTetherModel:
         self.shadow_width = _SHADOW_WIDTH
 
     # -- forces --------------------------------------------------------------------
-    def _gravity(self, t, r) -> np.ndarray:
+    def _harmonics(self, t, r) -> np.ndarray:
+        """Gravity minus its central term, (3, n), m/s^2 (0 for point-mass gravity)."""
         if self._geopotential is None:
-            return _point_mass(self.gm, r)
+            return np.zeros_like(r)
         if np.ndim(t) == 0:
             R = _rotation(self._orientation, float(t))
         else:  # one rotation per column, each from the scalar (libm) cos and sin
@@ -478,15 +493,21 @@ class NumpyTetherModel:
         return _rotate_back(R, self._geopotential.acceleration(self.gm, x, y, z))
 
     def force_terms(self, t, r, v, k: int) -> list[tuple[str, np.ndarray]]:
-        """The forces per unit mass, (label, (3, n)) in the order the package adds them.
+        """The forces per unit mass, (label, (3, n)) in the order the package adds them,
+        gravity as central term plus harmonics (see :meth:`central_and_rest`).
 
         r, v : (3, n) positions and velocities, satellite 1 in the first k columns and
         satellite 2 in the last n - k (their areas, coefficients and masses differ);
         t : a scalar, or (n,) times. Labels: ``"gravity"``, ``"sun"``, ``"moon"``,
         ``"srp"``, ``"drag"``.
         """
+        central, rest = self.central_and_rest(t, r, v, k)
+        return [("gravity", central + rest[0][1]), *rest[1:]]
+
+    def central_and_rest(self, t, r, v, k: int) -> tuple[np.ndarray, list]:
+        """-GM r/|r|^3 (3, n) and the other terms [(label, (3, n))], the harmonics first."""
         n = r.shape[1]
-        terms = [("gravity", self._gravity(t, r))]
+        terms = [("harmonics", self._harmonics(t, r))]
         sun = moon = None
         if self._ephemeris is not None:
             sun, moon = self._ephemeris.sun_moon(t)  # (3, 1) for a scalar t
@@ -511,22 +532,24 @@ class NumpyTetherModel:
             rho = self._atmosphere.density(r, sun)
             speed = np.sqrt(_norm3_sq(*v_rel))
             terms.append(("drag", ((-0.5 * rho) * ((cd * area) / mass) * speed) * v_rel))
-        return terms
+        return _point_mass(self.gm, r), terms
 
     def accelerations(self, t, r1, v1, r2, v2):
-        """(a1, a2), each (3, k), m/s^2: the sums of the forces per unit mass.
+        """(a1, a2, rest1, rest2), each (3, k), m/s^2: the sums of the forces per unit mass
+        and the same without the central term.
 
         Both satellites are evaluated as one (3, 2k) batch; t is a scalar or (k,).
         """
         k = r1.shape[1]
         if np.ndim(t) != 0:
             t = np.concatenate((np.asarray(t, dtype=float).reshape(k),) * 2)
-        terms = self.force_terms(t, np.concatenate((r1, r2), axis=1),
-                                 np.concatenate((v1, v2), axis=1), k)
-        a = terms[0][1]
+        central, terms = self.central_and_rest(t, np.concatenate((r1, r2), axis=1),
+                                               np.concatenate((v1, v2), axis=1), k)
+        rest = terms[0][1]
         for _, term in terms[1:]:  # summed in the package's order
-            a = a + term
-        return a[:, :k], a[:, k:]
+            rest = rest + term
+        a = central + rest
+        return a[:, :k], a[:, k:], rest[:, :k], rest[:, k:]
 
     # -- the ODE -------------------------------------------------------------------
     def _split(self, y):
@@ -540,19 +563,20 @@ class NumpyTetherModel:
         return numerator / (_dot3(d, d) / self.length * self.inverse_mass_sum)
 
     def _columns_and_accelerations(self, t, y):
-        """y as (12, k), whether it came as (12,), and the accelerations a1, a2 (3, k)."""
+        """y as (12, k), whether it came as (12,), the accelerations a1, a2 (3, k) and
+        a2 - a1 with its central part from :func:`_tidal_difference`."""
         y = np.asarray(y, dtype=float)
         flat = y.ndim == 1
         if flat:
             y = y[:, None]
-        a1, a2 = self.accelerations(t, *self._split(y))
-        return y, flat, a1, a2
+        a1, a2, rest1, rest2 = self.accelerations(t, *self._split(y))
+        delta_a = _tidal_difference(self.gm, y[0:3], y[6:9], self.mu) + (rest2 - rest1)
+        return y, flat, a1, a2, delta_a
 
     def rhs(self, t, y) -> np.ndarray:
         """dy/dt for y (12,) or (12, k) at time t (s since the epoch; a scalar, or (k,))."""
-        y, flat, a1, a2 = self._columns_and_accelerations(t, y)
+        y, flat, a1, a2, delta_a = self._columns_and_accelerations(t, y)
         d, d_dot = y[6:9], y[9:12]
-        delta_a = a2 - a1
         T = self._tension(d, d_dot, delta_a)
         out = np.empty_like(y)
         out[0:3] = y[3:6]
@@ -565,8 +589,8 @@ class NumpyTetherModel:
 
     def tension(self, t, y):
         """Tether tension (N): a float for y (12,), an array (k,) for y (12, k)."""
-        y, flat, a1, a2 = self._columns_and_accelerations(t, y)
-        T = self._tension(y[6:9], y[9:12], a2 - a1)
+        y, flat, _, _, delta_a = self._columns_and_accelerations(t, y)
+        T = self._tension(y[6:9], y[9:12], delta_a)
         return float(T[0]) if flat else T
 
 

@@ -10,8 +10,8 @@ Chebyshev coefficients). The reference is ``tether_ocp.build_model(scenario).ode
 Samples: 20 states near each scenario's orbit (the initial centre of mass turned to a random
 point of the orbit, +-10 km and +-10 m/s, the tether within 30 deg of the local vertical with
 rates up to 2 n relative to the orbit frame and its length off by up to 1e-6), at random
-t in [0, 12 h]. Tolerances: 1e-12 relative per block of the state derivative (r_cm', v_cm',
-d', d''; d'' against its own norm) and 1e-11 for the tension.
+t in [0, 12 h]. Tolerances: 1e-14 relative per block of the state derivative (r_cm', v_cm',
+d', d''; d'' against its own norm) and for the tension (both form a2 - a1 without cancellation).
 """
 
 from __future__ import annotations
@@ -41,8 +41,8 @@ CASES = ("fig03_baseline_400km", "fig07_perturbed_baseline")
 N_SAMPLES = 20
 SPAN_S = 43200.0
 BLOCKS = ("r_cm'", "v_cm'", "d'", "d''")
-RHS_RTOL = 1e-12
-TENSION_RTOL = 1e-11
+RHS_RTOL = 1e-14
+TENSION_RTOL = 1e-14
 
 
 class Case:

@@ -20,6 +20,7 @@ from collections.abc import Sequence
 import casadi as ca
 
 from tether_ocp.forces.base import Force
+from tether_ocp.forces.point_mass import point_mass_acceleration, tidal_difference
 from tether_ocp.length import LengthProfile
 from tether_ocp.parameters import Parameter, ParameterSet
 
@@ -89,14 +90,21 @@ class TetherModel:
             r1, v1, r2, v2 = x[0:3], x[3:6], x[6:9], x[9:12]
             r_cm, v_cm = (m1 * r1 + m2 * r2) / m, (m1 * v1 + m2 * v2) / m
             d, d_dot = r2 - r1, v2 - v1
-        a1 = self._sum_accelerations(self.forces1, r1, v1, t, p)
-        a2 = self._sum_accelerations(self.forces2, r2, v2, t, p)
+        gm1, rest1 = self._split_accelerations(self.forces1, r1, v1, t, p)
+        gm2, rest2 = self._split_accelerations(self.forces2, r2, v2, t, p)
+        a1 = point_mass_acceleration(gm1, r1) + rest1
+        a2 = point_mass_acceleration(gm2, r2) + rest2
         a_cm = (m1 * a1 + m2 * a2) / m
+        if layout == "relative" and ca.is_equal(gm1, gm2, 2):
+            # a2 - a1 is ~1e-6 of either; its central part is formed without cancellation
+            relative_gravity = tidal_difference(gm1, r_cm, d, m2 / m) + (rest2 - rest1)
+        else:
+            relative_gravity = a2 - a1
         pull = tension * d / self.length_expr  # tether force on m1, N
         if layout == "relative":
             # The centre-of-mass equation has no T (the tether is internal), and the
             # relative one adds the tension to the small gravity difference only.
-            self.xdot = ca.vertcat(v_cm, a_cm, d_dot, (a2 - a1) - pull * (1 / m1 + 1 / m2))
+            self.xdot = ca.vertcat(v_cm, a_cm, d_dot, relative_gravity - pull * (1 / m1 + 1 / m2))
         else:
             self.xdot = ca.vertcat(v1, a1 + pull / m1, v2, a2 - pull / m2)
 
@@ -165,11 +173,16 @@ class TetherModel:
         return ca.jtimes(expr, self.x, self.xdot) + ca.jacobian(expr, self.t)
 
     @staticmethod
-    def _sum_accelerations(forces, r, v, t, p) -> ca.SX:
-        total = ca.SX.zeros(3)
+    def _split_accelerations(forces, r, v, t, p) -> tuple[ca.SX, ca.SX]:
+        """(GM, rest): the forces' sum is -GM r/|r|^3 + rest (see ``Force.split_central``)."""
+        gm, rest = ca.SX(0), ca.SX.zeros(3)
         for force in forces:
-            total += force.acceleration(r, v, t, p)
-        return total
+            if hasattr(force, "split_central"):
+                gm_k, rest_k = force.split_central(r, v, t, p)
+                gm, rest = gm + gm_k, rest + rest_k
+            else:
+                rest += force.acceleration(r, v, t, p)
+        return gm, rest
 
     @staticmethod
     def _potential(forces, r, t, p):

@@ -19,6 +19,10 @@ class Force(Protocol):
         """Acceleration (3,) in m/s^2 in the inertial frame."""
         ...
 
+    # Gravity forces may also define split_central(r, v, t, p) -> (GM, rest) with
+    # acceleration = -GM r/|r|^3 + rest; the model then forms the satellites'
+    # difference of the central term without cancellation.
+
     def potential(self, r: ca.SX, t: ca.SX, p: Mapping[str, ca.SX]) -> ca.SX | None:
         """Potential energy per unit mass (J/kg) if the force is conservative, else None."""
         ...

@@ -30,13 +30,15 @@ from numbers import Integral
 import casadi as ca
 import numpy as np
 
+from tether_ocp.forces.point_mass import point_mass_acceleration
 from tether_ocp.gravity_models import GravityModel, load_gravity_model
 from tether_ocp.parameters import Parameter
 
 ModelLike = str | os.PathLike | GravityModel
 
 
-def geopotential_acceleration_ecef(r, model: GravityModel, degree: int, order: int, gm=None):
+def geopotential_acceleration_ecef(r, model: GravityModel, degree: int, order: int, gm=None,
+                                   central: bool = True):
     """Gravitational acceleration of a spherical-harmonic field, Earth-fixed frame.
 
     Parameters
@@ -47,11 +49,14 @@ def geopotential_acceleration_ecef(r, model: GravityModel, degree: int, order: i
         0 <= order <= degree <= model.max_degree.
     gm : gravitational parameter, m^3/s^2 (a number or a casadi symbol);
         ``model.gm_m3_s2`` if None.
+    central : include the degree-0 term -GM r/|r|^3. Without it the harmonics are
+        summed on their own (not as total minus central), free of its rounding.
 
     Returns
     -------
-    casadi 3-vector, m/s^2: the total acceleration (central term included, no
-    centrifugal term), the gradient of :func:`geopotential_potential_ecef`.
+    casadi 3-vector, m/s^2: the total acceleration (central term included unless
+    ``central`` is False, no centrifugal term), the gradient of
+    :func:`geopotential_potential_ecef`.
 
     Notes
     -----
@@ -62,7 +67,7 @@ def geopotential_acceleration_ecef(r, model: GravityModel, degree: int, order: i
     x, y, z = _components(r)
     V, W = _harmonics(x, y, z, model.radius_m, degree + 1, order + 1)
     gm = model.gm_m3_s2 if gm is None else gm
-    weights = _acceleration_weights(model, degree, order)
+    weights = _acceleration_weights(model, degree, order, 0 if central else 1)
     components = [_weighted_sum(V, W, component) for component in weights]
     return gm / model.radius_m**2 * ca.vertcat(*components)
 
@@ -119,7 +124,7 @@ class Geopotential:
 
     Notes
     -----
-    acceleration = R(t)^T a_ecef(R(t) r), central term included, with GM taken
+    acceleration = -GM r/|r|^3 + R(t)^T h_ecef(R(t) r), h the harmonics, with GM taken
     from the parameter ``gm_m3_s2`` (the same parameter as point-mass gravity),
     so it can be varied; the reference radius and the coefficients are fixed.
     The field rotates with the Earth, so the satellite's energy is not conserved
@@ -152,11 +157,17 @@ class Geopotential:
         return f"Geopotential({self.model.name!r}, degree={self.degree}, order={self.order})"
 
     def acceleration(self, r: ca.SX, v: ca.SX, t: ca.SX, p: Mapping[str, ca.SX]) -> ca.SX:
+        gm, harmonics = self.split_central(r, v, t, p)
+        return point_mass_acceleration(gm, r) + harmonics
+
+    def split_central(self, r: ca.SX, v: ca.SX, t: ca.SX, p: Mapping[str, ca.SX]):
+        """(GM, harmonics): acceleration = -GM r/|r|^3 + harmonics (m/s^2), the
+        harmonics (degree >= 1) summed on their own."""
         R = self._rotation_matrix(t)
-        a_ecef = geopotential_acceleration_ecef(
-            ca.mtimes(R, r), self.model, self.degree, self.order, gm=p["gm_m3_s2"]
+        harmonics = geopotential_acceleration_ecef(
+            ca.mtimes(R, r), self.model, self.degree, self.order, gm=p["gm_m3_s2"], central=False
         )
-        return ca.mtimes(R.T, a_ecef)
+        return p["gm_m3_s2"], ca.mtimes(R.T, harmonics)
 
     def potential(self, r: ca.SX, t: ca.SX, p: Mapping[str, ca.SX]) -> None:
         return None
@@ -209,8 +220,9 @@ def _harmonics(x, y, z, radius: float, n_max: int, m_max: int):
 
 
 @lru_cache(maxsize=64)
-def _acceleration_weights(model: GravityModel, degree: int, order: int):
-    """Weights of V_nm, W_nm (n <= degree+1, m <= order+1) in a_x, a_y, a_z, units GM/R^2.
+def _acceleration_weights(model: GravityModel, degree: int, order: int, first_degree: int = 0):
+    """Weights of V_nm, W_nm (n <= degree+1, m <= order+1) in a_x, a_y, a_z, units GM/R^2,
+    of the terms of degree first_degree..degree.
 
     Cunningham's formulas (Montenbruck & Gill 2000, eq. 3.33) for the term (n, m):
       m = 0: a_x = -k1 C V_n+1,1,  a_y = -k1 C W_n+1,1;
@@ -225,7 +237,7 @@ def _acceleration_weights(model: GravityModel, degree: int, order: int):
     """
     shape = (degree + 2, order + 2)
     xV, xW, yV, yW, zV, zW = (np.zeros(shape) for _ in range(6))
-    for n in range(degree + 1):
+    for n in range(first_degree, degree + 1):
         for m in range(min(n, order) + 1):
             c, s = float(model.C[n, m]), float(model.S[n, m])
             k4 = math.sqrt((2 * n + 1) * (n + m + 1) * (n - m + 1) / (2 * n + 3))
