@@ -65,14 +65,15 @@ def available() -> bool:
 class _Compiled:
     """One JIT-compiled Taylor integrator and tension function (shared across scenarios)."""
 
-    ta: object  # heyoka.taylor_adaptive (double)
-    tension: object  # heyoka.cfunc: nondimensional state -> lam
+    ta: object  # heyoka.taylor_adaptive (double, or long double for references)
+    tension: object  # heyoka.cfunc: nondimensional state -> lam (double)
     tol: float
     high_accuracy: bool
     build_s: float  # construction + JIT of both, s
+    fp_type: type = float
 
 
-_COMPILED: dict[tuple[float, bool], _Compiled] = {}
+_COMPILED: dict[tuple, _Compiled] = {}
 
 
 def _equations():
@@ -104,23 +105,24 @@ def _equations():
     return variables, list(zip(variables, rhs)), lam
 
 
-def _compiled(tol: float, high_accuracy: bool = False) -> _Compiled:
+def _compiled(tol: float, high_accuracy: bool = False, fp_type: type = float) -> _Compiled:
     """The integrator for ``tol``, built (and timed) on first use in this process, then
     reused. heyoka's own caches (in memory, and on disk under
     ``heyoka.llvm_state.get_diskcache_path()``) can make a first build fast too: see
     :func:`sweep` for cold and warm construction times."""
-    key = (tol, high_accuracy)
+    key = (tol, high_accuracy, fp_type)
     if key not in _COMPILED:
         import heyoka as hy
 
         start = time.perf_counter()
         variables, system, lam = _equations()
-        ta = hy.taylor_adaptive(system, [1.0, 0, 0, 0, 1.0, 0, 1.0, 0, 0, 0, 1.0, 0],
-                                tol=tol, compact_mode=False, high_accuracy=high_accuracy,
-                                pars=[0.25, 1.5e-6])
+        state = np.array([1.0, 0, 0, 0, 1.0, 0, 1.0, 0, 0, 0, 1.0, 0], dtype=fp_type)
+        ta = hy.taylor_adaptive(system, state, tol=fp_type(tol), compact_mode=False,
+                                high_accuracy=high_accuracy, fp_type=fp_type,
+                                pars=np.array([0.25, 1.5e-6], dtype=fp_type))
         tension = hy.cfunc([lam], variables, compact_mode=False)
         _COMPILED[key] = _Compiled(ta, tension, tol, high_accuracy,
-                                   time.perf_counter() - start)
+                                   time.perf_counter() - start, fp_type)
     return _COMPILED[key]
 
 
@@ -204,30 +206,32 @@ class HeyokaPropagator:
         t = np.asarray(t_grid, dtype=float).reshape(-1)
         if t.size < 1 or np.any(np.diff(t) <= 0.0):
             raise ValueError("t_grid must be strictly increasing")
-        ta = self._compiled.ta
-        ta.time = float(t[0] * self.n)
-        ta.state[:] = self.to_nondimensional(self.x0)
-        ta.pars[:] = self._pars
-        tau = t * self.n
+        ta, fp = self._compiled.ta, self._compiled.fp_type
+        # long double: the SI -> nondimensional conversion is exact to double rounding
+        ta.time = fp(t[0]) * fp(self.n)
+        ta.state[:] = self.to_nondimensional(self.x0).astype(fp)
+        ta.pars[:] = self._pars.astype(fp)
+        tau = t.astype(fp) * fp(self.n)
         tau[0] = ta.time  # the grid must start exactly at the integrator's time
         start = time.perf_counter()
         outcome, min_h, max_h, nsteps, _, states = ta.propagate_grid(tau)
         wall_s = time.perf_counter() - start
         if outcome != hy.taylor_outcome.time_limit:
             raise RuntimeError(f"heyoka propagate_grid stopped early: {outcome}")
-        y = self.to_si(states)
+        y = self.to_si(np.asarray(states, dtype=float))
         start = time.perf_counter()
         tension = self.tension(y)
         tension_s = time.perf_counter() - start
         return {
             "t": t, "y": y, "tension": tension, "wall_s": wall_s, "tension_s": tension_s,
-            "build_s": self.build_s, "nsteps": int(nsteps), "min_h_s": min_h / self.n,
-            "max_h_s": max_h / self.n, "order": int(ta.order), "tol": self.tol,
+            "build_s": self.build_s, "nsteps": int(nsteps), "min_h_s": float(min_h) / self.n,
+            "max_h_s": float(max_h) / self.n, "order": int(ta.order), "tol": self.tol,
             "slack": bool(np.any(tension <= 0.0)),
         }
 
 
-def build(scenario, tol: float, *, high_accuracy: bool = False) -> HeyokaPropagator:
+def build(scenario, tol: float, *, high_accuracy: bool = False,
+          long_double: bool = False) -> HeyokaPropagator:
     """heyoka's Taylor integrator (double precision, compact mode off) for a scenario.
 
     The JIT-compiled integrator is built once per ``tol`` and reused by every later
@@ -242,6 +246,9 @@ def build(scenario, tol: float, *, high_accuracy: bool = False) -> HeyokaPropaga
         heyoka tolerance on the nondimensional state (see module docstring).
     high_accuracy : bool
         heyoka's compensated-summation mode (slower); off for the benchmark.
+    long_double : bool
+        integrate in x86 80-bit extended precision (eps 1.1e-19, tol down to ~1e-19):
+        the point-mass reference solution; outputs are rounded to double.
 
     Raises
     ------
@@ -260,17 +267,19 @@ def build(scenario, tol: float, *, high_accuracy: bool = False) -> HeyokaPropaga
     values = dict(zip(model.params.names, np.asarray(p, dtype=float).ravel()))
     if values["gm_m3_s2"] != GM_M3_S2:
         raise ValueError(f"model GM {values['gm_m3_s2']!r} differs from {GM_M3_S2!r}")
-    return HeyokaPropagator(_compiled(float(tol), bool(high_accuracy)), values["m1_kg"],
+    fp_type = np.longdouble if long_double else float
+    return HeyokaPropagator(_compiled(float(tol), bool(high_accuracy), fp_type), values["m1_kg"],
                             values["m2_kg"], values["length_m"], values["gm_m3_s2"], x0)
 
 
-def propagate(scenario, t_grid, tol: float) -> dict:
-    """Propagate a scenario on ``t_grid`` (s) with heyoka at ``tol``.
+def propagate(scenario, t_grid, tol: float, long_double: bool = False) -> dict:
+    """Propagate a scenario on ``t_grid`` (s) with heyoka at ``tol`` (in long double if
+    ``long_double``).
 
     Returns the dict of :meth:`HeyokaPropagator.propagate`: ``t``, ``y`` (n, 12),
     ``tension`` (n,), ``wall_s`` (propagation only; ``build_s`` separately).
     """
-    return build(scenario, tol).propagate(t_grid)
+    return build(scenario, tol, long_double=long_double).propagate(t_grid)
 
 
 
@@ -282,7 +291,7 @@ def _timed_build(scenario, tol: float, cache_dir: str | None) -> HeyokaPropagato
     state = hy.llvm_state
     default_dir = state.get_diskcache_path()
     state.clear_memcache()
-    _COMPILED.pop((float(tol), False), None)
+    _COMPILED.pop((float(tol), False, float), None)
     if cache_dir is not None:
         state.set_diskcache_path(cache_dir)
     try:

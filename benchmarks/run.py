@@ -5,9 +5,12 @@
 writes ``work_precision.json`` and ``work_precision.png`` (error against wall time, log-log)
 and prints the speed ratios. Cases: fig05 with point-mass gravity for 12 h, fig07 (GGM01C
 12x12, Sun, Moon, SRP, drag) for 12 h. Error: max relative tension error and max satellite
-position error against a reference at the tightest setting: SciPy's DOP853 on the NumPy model
-at rtol 2.3e-14 (point mass; SciPy's floor) or 1e-13 (fig07, where 2.3e-14 did not finish in 10 min), cross-checked against IDAS and CVODES-Adams at 1e-13 (and heyoka at 1e-16 on
-the point-mass case).
+position error against a reference at the tightest setting, cross-checked against other
+methods (all printed and stored): point mass, heyoka's Taylor method in 80-bit long double at
+tol 1e-19 (without heyoka: our dop853 at 1e-15), checked against our dop853 at 1e-15, SciPy's
+DOP853 at 2.3e-14 (its floor), IDAS and CVODES-Adams at 1e-13 and heyoka (double) at 1e-16;
+fig07, our dop853 at 1e-15, checked against dop853 at 1e-14, IDAS and CVODES-Adams at 1e-13 and
+SciPy's DOP853 at 1e-12.
 Wall time: median of at least 5 runs after a warm-up; one-time builds are reported apart.
 Our integrators run compiled (warm cache); the peers are in benchmarks/numpy_model.py and
 benchmarks/heyoka_model.py.
@@ -23,6 +26,7 @@ import resource
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -38,14 +42,19 @@ import numpy_model  # noqa: E402
 SCENARIOS = HERE.parent / "scenarios"
 CASES = {  # scenario, overrides, reference (method, rtol), cross-checks, peer tolerances
     "fig05_point_mass_12h": ("fig05_beta20_alphadot.toml", {"duration_s": 43200.0},
-                             ("scipy-DOP853", 2.3e-14), (("idas", 1e-13), ("cvodes-adams", 1e-13)),
+                             ("heyoka-longdouble", 1e-19),
+                             (("dop853", 1e-15), ("scipy-DOP853", 2.3e-14), ("idas", 1e-13),
+                              ("cvodes-adams", 1e-13), ("heyoka", 1e-16)),
                              {"DOP853": [1e-8, 1e-10, 1e-12], "Radau": [1e-8, 1e-10]}),
     "fig07_perturbed_12h": ("fig07_perturbed_baseline.toml", {},
-                            ("idas", 1e-13), (("cvodes-adams", 1e-13), ("scipy-DOP853", 1e-12)),
+                            ("dop853", 1e-15),
+                            (("dop853", 1e-14), ("idas", 1e-13), ("cvodes-adams", 1e-13),
+                             ("scipy-DOP853", 1e-12)),
                             {"DOP853": [1e-8, 1e-10, 1e-12], "Radau": [1e-8]}),
 }
 OURS = {"idas": ("idas", "adams"), "cvodes-adams": ("cvodes", "adams"),
-        "cvodes-bdf": ("cvodes", "bdf")}
+        "cvodes-bdf": ("cvodes", "bdf"), "dop853": ("dop853", "adams")}
+TIGHTER = {"dop853": [1e-14, 1e-15]}  # beyond SUNDIALS' useful range
 
 
 def _scenario(case: str):
@@ -95,6 +104,12 @@ def _scipy(scenario, method: str, rtol: float, runs: int, grid, warm_up: bool = 
 
 def _solution(scenario, method: str, rtol: float, grid) -> dict:
     """Tension and satellite positions of one run (for references and cross-checks)."""
+    if method.startswith("heyoka"):
+        import heyoka_model
+
+        out = heyoka_model.propagate(scenario, grid, rtol, long_double=method.endswith("longdouble"))
+        r1, r2 = _satellites(out["y"], scenario.satellites.m1_kg, scenario.satellites.m2_kg)
+        return {"tension": out["tension"], "r1": r1, "r2": r2}
     if method.startswith("scipy-"):
         run = _scipy(scenario, method.removeprefix("scipy-"), rtol, 1, grid, warm_up=False)
         r1, r2 = _satellites(run["y"], scenario.satellites.m1_kg, scenario.satellites.m2_kg)
@@ -120,6 +135,26 @@ def _peak_memory_fig07_1s() -> dict:
     return {"outputs": int(outputs), "peak_rss_MiB": int(kib) / 1024}
 
 
+def _cold_builds_fig07() -> dict:
+    """Build time (s) of the fig07 model with an empty compiled-code cache, per integrator,
+    and the warm start (cache hit) of the same, each in a fresh process."""
+    out = {}
+    with tempfile.TemporaryDirectory() as cache:
+        for integrator in ("idas", "dop853"):
+            code = ("import tether_ocp; from pathlib import Path; "
+                    f"s = tether_ocp.load_scenario(Path({str(SCENARIOS)!r}) / 'fig07_perturbed_baseline.toml')"
+                    f".updated({{'propagation': {{'integrator': {integrator!r}}}}}); "
+                    "t = tether_ocp.simulate(s); print(t.build_s, t.summary()['cache_hit'])")
+            env = {**os.environ, "TETHER_OCP_CACHE": cache}
+            runs = [subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                                   check=True, env=env).stdout.split() for _ in range(2)]
+            out[integrator] = {"cold_build_s": float(runs[0][0]), "cold_cache_hit": runs[0][1],
+                               "warm_build_s": float(runs[1][0]), "warm_cache_hit": runs[1][1]}
+            print(f"fig07 {integrator}: cold build {out[integrator]['cold_build_s']:.1f} s, warm "
+                  f"{out[integrator]['warm_build_s']:.2f} s", flush=True)
+    return out
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer tolerances and runs")
@@ -140,6 +175,12 @@ def main(argv=None) -> int:
         grid = tether_ocp.simulation.output_grid(scenario.propagation.duration_s,
                                                  scenario.propagation.output_step_s)
         _, _, (ref_method, ref_rtol), checks, peers = CASES[case]
+        import heyoka_model
+
+        if ref_method.startswith("heyoka") and not heyoka_model.available():
+            print("heyoka not installed: the reference is the first cross-check")
+            (ref_method, ref_rtol), checks = checks[0], checks[1:]
+        checks = [c for c in checks if not c[0].startswith("heyoka") or heyoka_model.available()]
         reference = _solution(scenario, ref_method, ref_rtol, grid)
         rows = []
         cross = {}
@@ -147,16 +188,10 @@ def main(argv=None) -> int:
             check = _solution(scenario, method, rtol, grid)
             cross[f"{method} {rtol:g}"] = _errors(check["tension"], check["r1"], check["r2"],
                                                   reference)
-        if case.startswith("fig05"):
-            import heyoka_model
-
-            if heyoka_model.available():
-                out = heyoka_model.propagate(scenario, grid, 1e-16)
-                cross["heyoka 1e-16"] = _errors(out["tension"], *_satellites(out["y"], m1, m2),
-                                                reference)
-        print(f"reference cross-checks (tension, position m): {cross}", flush=True)
+        print(f"reference {ref_method} {ref_rtol:g}; cross-checks (tension, position m): "
+              f"{cross}", flush=True)
         for method in OURS:
-            for rtol in rtols:
+            for rtol in rtols + ([] if args.quick else TIGHTER.get(method, [])):
                 run = _ours(scenario, method, rtol, runs)
                 tr = run["trajectory"]
                 t_err, p_err = _errors(tr.tension_N, tr.r1_m, tr.r2_m, reference)
@@ -177,11 +212,13 @@ def main(argv=None) -> int:
                       f"{t_err:.1e}, position error {p_err:.1e} m", flush=True)
         if case.startswith("fig05"):
             rows += _heyoka_rows(scenario, grid, reference, m1, m2, runs)
-        results["cases"][case] = {"reference_cross_checks": cross, "rows": rows,
+        results["cases"][case] = {"reference": f"{ref_method} {ref_rtol:g}",
+                                  "reference_cross_checks": cross, "rows": rows,
                                   "ratios": _ratios(rows)}
         print(f"ratios: {results['cases'][case]['ratios']}", flush=True)
     if "fig07_perturbed_12h" in args.cases:
         results["peak_memory_fig07_12h_1s_output"] = _peak_memory_fig07_1s()
+        results["builds_fig07"] = _cold_builds_fig07()
     (args.out / "work_precision.json").write_text(json.dumps(results, indent=1))
     _plot(results, args.out / "work_precision.png")
     print(f"wrote {args.out / 'work_precision.json'} and work_precision.png")
@@ -212,7 +249,7 @@ def _heyoka_rows(scenario, grid, reference, m1, m2, runs) -> list[dict]:
 def _ratios(rows: list[dict]) -> dict:
     """For each tension-error target, the fastest wall time of each family that meets it."""
     out = {}
-    for target in (1e-6, 1e-7, 1e-8, 1e-10):
+    for target in (1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-11, 1e-12):
         best = {}
         for row in rows:
             family = "ours" if not row["method"].startswith(("scipy", "heyoka")) else row["method"]

@@ -1,10 +1,13 @@
-"""Numerical integration of the model with SUNDIALS through CasADi.
+"""Numerical integration of the model: SUNDIALS through CasADi, and a compiled DOP853.
 
 ``idas`` integrates the index-1 DAE (tension as algebraic variable); ``cvodes``
-the ODE with the tension eliminated (Adams, like the paper's ode113, or BDF).
+the ODE with the tension eliminated (Adams, like the paper's ode113, or BDF);
+``dop853`` the same ODE with Dormand and Prince's explicit 8th-order pair, compiled
+whole (:mod:`tether_ocp.runge_kutta`): the fastest at tight tolerances, numerical only
+(no CasADi derivatives through it; use idas or cvodes for sensitivities).
 
-SUNDIALS controls component i to ``rtol |y_i| + atol``. The state mixes 7e6 m
-positions with a 10 m tether, so both integrators work on nondimensional states
+The integrators control component i to ``rtol |y_i| + atol``. The state mixes 7e6 m
+positions with a 10 m tether, so all integrators work on nondimensional states
 y = x / s with a scale s per component (position ~|r|, velocity ~|v|, tether ~L,
 tether rate ~L max(n, |d'|/L)) and atol = rtol on y. IDAS leaves the tension out
 of its error test (``suppress_algebraic``), works on it in units of T0/rtol (see
@@ -22,8 +25,9 @@ import numpy as np
 
 from tether_ocp.compiled import BuildInfo, cached
 from tether_ocp.model import TetherModel
+from tether_ocp.runge_kutta import Dop853, dop853_chunk
 
-INTEGRATORS = ("idas", "cvodes")
+INTEGRATORS = ("idas", "cvodes", "dop853")
 CVODES_METHODS = ("adams", "bdf")
 
 
@@ -37,10 +41,11 @@ class IntegratorSettings:
 
     Parameters
     ----------
-    method : ``"idas"`` (DAE) or ``"cvodes"`` (ODE).
+    method : ``"idas"`` (DAE), ``"cvodes"`` or ``"dop853"`` (ODE).
     rtol : relative tolerance; the absolute tolerance is rtol times each state's scale.
     cvodes_method : ``"adams"`` or ``"bdf"`` (CVODES only).
-    max_num_steps : step limit per output interval.
+    max_num_steps : step limit per output interval (SUNDIALS); for dop853, the limit on
+        step attempts of one whole integration is 100 times this.
     """
 
     method: str = "idas"
@@ -113,11 +118,18 @@ class GridIntegrator:
 
     def __call__(self, x0: np.ndarray, p: np.ndarray) -> np.ndarray:
         """States (len(grid), 12) in SI units; raises IntegrationError on failure."""
-        x0 = ca.DM(np.asarray(x0, dtype=float).ravel())
-        states = _numeric(_advance, self._integrator, self._model, self._scaling,
-                          self._settings, x0, ca.DM(p), (), 0.0)
+        x0 = np.asarray(x0, dtype=float).ravel()
+        if isinstance(self._integrator, Dop853):
+            steps = np.diff(self.grid)
+            if not np.allclose(steps, steps[0], rtol=1e-12, atol=0):
+                raise ValueError("dop853 needs a uniform output grid")
+            states = _numeric(_advance_dop853, self._integrator, self._scaling, self._settings,
+                              x0, p, self.grid[0], steps[0], len(steps), self.grid[-1])
+        else:
+            states = _numeric(_advance, self._integrator, self._model, self._scaling,
+                              self._settings, ca.DM(x0), ca.DM(p), (), 0.0).T
         self.stats = self._integrator.stats()
-        return np.vstack([np.asarray(x0).T, states.T])
+        return np.vstack([x0, states])
 
 
 class Stepper:
@@ -125,11 +137,13 @@ class Stepper:
 
     With ``outputs`` = K > 1 a step also returns the K - 1 intermediate states at
     t0 + h j/K. Called with numbers it integrates; :meth:`symbolic` builds the same
-    step as a CasADi expression (MX) that can be chained and differentiated.
+    step as a CasADi expression (MX) that can be chained and differentiated
+    (SUNDIALS integrators only).
     """
 
     def __init__(self, model: TetherModel, settings: IntegratorSettings, scaling: Scaling,
                  outputs: int = 1):
+        self._outputs = outputs
         grid = [j / outputs for j in range(1, outputs + 1)]
         self._integrator, self.build_info = _build(model, settings, scaling, grid, timed=True)
         self._model, self._scaling, self._settings = model, scaling, settings
@@ -148,11 +162,17 @@ class Stepper:
         x0 = np.asarray(x0, dtype=float).ravel()
         if h == 0.0:
             return x0[None, :]
+        if isinstance(self._integrator, Dop853):
+            return _numeric(_advance_dop853, self._integrator, self._scaling, self._settings,
+                            x0, p, t0, h / self._outputs, self._outputs, t0 + h)
         return _numeric(_advance, self._integrator, self._model, self._scaling,
                         self._settings, ca.DM(x0), ca.DM(p), (t0, h), t0).T
 
     def symbolic(self, x0: ca.MX, p: ca.MX, t0: float, h: float) -> ca.MX:
         """The state at t0 + h as an MX expression of x0 and p."""
+        if isinstance(self._integrator, Dop853):
+            raise ValueError("dop853 integrates numerically only: CasADi cannot differentiate "
+                             "through it; use integrator 'idas' or 'cvodes' for derivatives")
         out = _advance(self._integrator, self._model, self._scaling, self._settings, x0, p,
                        (t0, h), t0)
         return out[:, -1]
@@ -169,6 +189,8 @@ def _build(model: TetherModel, settings: IntegratorSettings, scaling: Scaling,
     scales = ca.SX.sym("scales", 14)  # 12 states, the tension unit, the constraint
     s, tension_unit, constraint_scale = scales[:12], scales[12], scales[13]
     y = ca.SX.sym("y", 12)
+    if settings.method == "dop853":
+        return _build_dop853(model, settings, scales, y)
     zeta = ca.SX.sym("zeta")
     p = ca.vertcat(model.params.symbol, scales)
     if timed:
@@ -197,6 +219,30 @@ def _build(model: TetherModel, settings: IntegratorSettings, scaling: Scaling,
     key = "\n".join([solver, model_text, repr(out_grid), repr(sorted(opts.items()))])
     return cached(name, key, lambda jit: ca.integrator(name, solver, dae, 0.0, out_grid,
                                                         {**opts, **jit}))
+
+
+def _build_dop853(model: TetherModel, settings: IntegratorSettings, scales: ca.SX,
+                  y: ca.SX) -> tuple[Dop853, BuildInfo]:
+    """The compiled DOP853 chunk of the scaled ODE; rtol and the grid are its inputs, so
+    one build serves every tolerance and output grid."""
+    t = ca.SX.sym("t")
+    s = scales[:12]
+    ode = ca.substitute(model.ode_expr, ca.vertcat(model.t, model.x), ca.vertcat(t, s * y)) / s
+    rhs = ca.Function("rhs", [t, y, ca.vertcat(model.params.symbol, scales)], [ode])
+    # the key is the whole algorithm with the model inside (the uncompiled chunk)
+    chunk, info = cached("tether_dop853", dop853_chunk(rhs, {}).serialize(),
+                         lambda jit: dop853_chunk(rhs, jit))
+    return Dop853(chunk, rhs, 100 * settings.max_num_steps), info
+
+
+def _advance_dop853(integrator: Dop853, scaling: Scaling, settings: IntegratorSettings,
+                    x0: np.ndarray, p, t0: float, dt: float, outputs: int,
+                    t_end: float) -> np.ndarray:
+    """SI states (outputs, 12) at t0 + j dt, j = 1..outputs (the last at t_end)."""
+    scales = scaling.states
+    p_all = np.concatenate((np.asarray(p, dtype=float).ravel(), scales,
+                            [_tension_unit(scaling, settings), scaling.constraint]))
+    return integrator(x0 / scales, p_all, settings.rtol, t0, dt, outputs, t_end) * scales
 
 
 def _advance(integrator: ca.Function, model: TetherModel, scaling: Scaling,
@@ -237,6 +283,6 @@ def _numeric(function, *args) -> np.ndarray:
 
 def _sundials_reason(message: str) -> str:
     for line in message.splitlines():
-        if "IDA_" in line or "CV_" in line:
+        if "IDA_" in line or "CV_" in line or "dop853:" in line:
             return f"integration failed: {line.strip()}"
     return "integration failed: " + message.strip().splitlines()[-1]

@@ -179,7 +179,8 @@ class Propagation:
     output_step_s : float
         Spacing of the output samples, s.
     integrator : str
-        ``"idas"`` (DAE with the tension as algebraic state) or ``"cvodes"`` (ODE).
+        ``"idas"`` (DAE with the tension as algebraic state), ``"cvodes"`` (ODE) or
+        ``"dop853"`` (the ODE by a compiled explicit 8th-order Runge-Kutta pair).
     cvodes_method : str
         ``"adams"`` or ``"bdf"``; used by CVODES only.
     rtol : float

@@ -1,0 +1,138 @@
+"""The compiled DOP853 integrator (tether_ocp.runge_kutta): against closed forms, the
+independent reference, the SUNDIALS integrators, and its error handling.
+
+Closed form: the harmonic oscillator y'' = -w^2 y, y = cos(w t), with outputs between
+step ends, which exercises the order-7 continuous extension; the error must shrink with
+rtol like a method of order 8 whose global error is proportional to the tolerance.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+
+import tether_ocp
+from tether_ocp.integration import IntegrationError, IntegratorSettings, Scaling, Stepper
+from tether_ocp.runge_kutta import Dop853, Tableau, dop853_chunk
+
+from reference import reference_trajectory
+from test_physics import SCENARIO_DIR, relative_initial_state, scenario
+
+
+def _oscillator(omega: float = 1.3) -> Dop853:
+    t, y, p = ca.SX.sym("t"), ca.SX.sym("y", 2), ca.SX.sym("p", 1)
+    rhs = ca.Function("rhs", [t, y, p], [ca.vertcat(y[1], -p[0] ** 2 * y[0])])
+    return Dop853(dop853_chunk(rhs, {}), rhs, 10**6)
+
+
+def test_tableau_is_consistent():
+    """Row sums of a are the nodes c; the weights b, and the error weights' sums, are 1 and
+    0 (order conditions of order 1)."""
+    tab = Tableau.dop853()
+    assert np.max(np.abs(tab.a.sum(axis=1) - tab.c)) < 1e-14
+    assert abs(tab.b.sum() - 1) < 1e-14
+    assert abs(tab.e5.sum()) < 1e-14 and abs(tab.e3.sum()) < 1e-14
+
+
+def test_oscillator_against_the_closed_form():
+    omega, span, dt = 1.3, 60.0, 0.37  # 12 periods, outputs between the ~0.5-3 s steps
+    integrator = _oscillator()
+    outputs = int(span / dt)
+    times = dt * np.arange(1, outputs + 1)
+    times[-1] = span
+    errors, steps = {}, {}
+    for rtol in (1e-8, 1e-10, 1e-12):
+        y = integrator(np.array([1.0, 0.0]), np.array([omega]), rtol, 0.0, dt, outputs, span)
+        exact = np.column_stack([np.cos(omega * times), -omega * np.sin(omega * times)])
+        errors[rtol] = float(np.max(np.abs(y - exact)))
+        steps[rtol] = integrator.stats()["nsteps"]
+    print(f"\noscillator, 12 periods: max error {errors}, steps {steps}")
+    assert errors[1e-12] <= 1e-10
+    for loose, tight in ((1e-8, 1e-10), (1e-10, 1e-12)):
+        assert 10 <= errors[loose] / errors[tight] <= 1000  # ~ proportional to rtol
+        assert 1.5 <= steps[tight] / steps[loose] <= 2.5  # 100^(1/8) = 1.78 for order 8
+
+
+def test_fig05_against_the_reference():
+    """fig05 (tumbling tether) over 3 orbits with dop853 at rtol 1e-13 against the
+    independent DOP853 reference (tests/reference.py): tension within 1e-8 of the peak,
+    and closer than the default IDAS run."""
+    sc = scenario("fig05_beta20_alphadot", {"propagation": {"duration_orbits": 3.0}})
+    (r_cm0, v_cm0, d0, d_dot0), par, _ = relative_initial_state(sc)
+    fast = tether_ocp.simulate(sc.updated({"propagation": {"integrator": "dop853",
+                                                            "rtol": 1e-13}}))
+    ref = reference_trajectory(par["m1_kg"], par["m2_kg"], par["length_m"], par["gm_m3_s2"],
+                               r_cm0, v_cm0, d0, d_dot0, fast.t_s)
+    peak = np.max(np.abs(ref["tension"]))
+    error = float(np.max(np.abs(fast.tension_N - ref["tension"])) / peak)
+    idas = tether_ocp.simulate(sc)
+    idas_error = float(np.max(np.abs(idas.tension_N - ref["tension"])) / peak)
+    print(f"\nfig05 3 orbits: dop853 1e-13 tension error {error:.1e} ({fast.steps} steps), "
+          f"idas default {idas_error:.1e}")
+    assert error <= 1e-8
+    assert error < idas_error
+
+
+def test_fig05_conserves_energy_and_momentum_over_12_hours():
+    sc = scenario("fig05_beta20_alphadot", {"propagation": {
+        "duration_s": 43200.0, "integrator": "dop853", "rtol": 1e-13}})
+    summary = tether_ocp.simulate(sc).summary()
+    print(f"\nfig05 12 h dop853: energy drift {summary['energy_rel_drift']:.1e}, momentum "
+          f"{summary['angular_momentum_rel_drift']:.1e}, length {summary['length_error_max_m']:.1e} m")
+    assert summary["energy_rel_drift"] < 1e-11
+    assert summary["angular_momentum_rel_drift"] < 1e-11
+    assert summary["length_error_max_m"] < 1e-7
+
+
+def test_slack_time_agrees_with_idas():
+    sc = tether_ocp.load_scenario(SCENARIO_DIR / "slack_retrograde_alphadot.toml")
+    t_idas = tether_ocp.simulate(sc).slack_t_s
+    t_fast = tether_ocp.simulate(sc.updated({"propagation": {"integrator": "dop853"}})).slack_t_s
+    print(f"\nslack at {t_idas:.7f} s (idas), {t_fast:.7f} s (dop853)")
+    assert abs(t_fast - t_idas) < 1e-5
+
+
+def test_stepper_outputs_match_a_grid_run():
+    """Stepper (t0, h, K outputs) and the grid integrator give the same states."""
+    sc = scenario("fig04_alpha20", {"propagation": {"integrator": "dop853",
+                                                     "duration_s": 600.0}})
+    model, p, x0 = tether_ocp.prepare(sc)
+    settings = IntegratorSettings("dop853", 1e-12)
+    scaling = Scaling.at_initial_state(model, x0, p)
+    stepper = Stepper(model, settings, scaling, outputs=6)
+    stretch = stepper.outputs(x0, p, 0.0, 600.0)
+    grid = tether_ocp.simulate(sc.updated({"propagation": {"rtol": 1e-12, "output_step_s": 100.0}}))
+    r1 = np.asarray(model.to_satellites(stretch.T, p))[0:3].T
+    assert np.max(np.abs(r1 - grid.r1_m[1:])) < 1e-6
+
+
+def test_no_derivatives_through_dop853():
+    sc = scenario("fig03_baseline_400km")
+    model, p, x0 = tether_ocp.prepare(sc)
+    stepper = Stepper(model, IntegratorSettings("dop853"), Scaling.at_initial_state(model, x0, p))
+    with pytest.raises(ValueError, match="use integrator 'idas' or 'cvodes'"):
+        stepper.symbolic(ca.MX.sym("x", 12), ca.MX(p), 0.0, 10.0)
+
+
+def test_attempt_budget_is_a_clear_error():
+    sc = scenario("fig03_baseline_400km")
+    model, p, x0 = tether_ocp.prepare(sc)
+    settings = IntegratorSettings("dop853", 1e-13, max_num_steps=1)  # 100 attempts in all
+    stepper = Stepper(model, settings, Scaling.at_initial_state(model, x0, p))
+    with pytest.raises(IntegrationError, match="dop853: more than 100 step attempts"):
+        stepper(x0, p, 0.0, 86400.0)
+
+
+def test_rejected_last_step_shrinks():
+    """A step cut short to land on the end and rejected must shrink. y' = 0 until 2.5 s
+    lets the steps grow 10x each; the one clipped to t = 3 s then meets y' = sin(40 t)
+    and is far too long. Exact: y(3) = (cos 100 - cos 120) / 40."""
+    t, y, p = ca.SX.sym("t"), ca.SX.sym("y", 1), ca.SX.sym("p", 1)
+    rhs = ca.Function("rhs", [t, y, p], [ca.if_else(t < 2.5, 0, ca.sin(p[0] * t))])
+    integrator = Dop853(dop853_chunk(rhs, {}), rhs, 10**5)
+    end = integrator(np.array([0.0]), np.array([40.0]), 1e-12, 0.0, 3.0, 1, 3.0)[-1, 0]
+    stats = integrator.stats()
+    print(f"\nclipped and rejected: {stats}, error {end - (np.cos(100) - np.cos(120)) / 40:.1e}")
+    assert stats["n_rejected"] >= 1
+    assert abs(end - (np.cos(100.0) - np.cos(120.0)) / 40) <= 1e-9
