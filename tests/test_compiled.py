@@ -70,3 +70,31 @@ def test_state_correction_is_compiled_and_cached_too(compiling):
     assert len(list(compiling.glob("state_correction-*.casadi"))) == 1
     assert first.summary()["cache_hit"] is False and second.summary()["cache_hit"] is True
     assert second.summary()["length_error_max_m"] < 1e-13
+
+
+def test_dop853_is_compiled_once_for_every_tolerance(compiling):
+    """rtol and the output grid are inputs of the compiled DOP853 loop, not constants."""
+    loose = tether_ocp.simulate(SCENARIO.updated({"propagation": {"integrator": "dop853",
+                                                                   "rtol": 1e-9}}))
+    tight = tether_ocp.simulate(SCENARIO.updated({"propagation": {"integrator": "dop853",
+                                                                   "rtol": 1e-13}}))
+    assert loose.summary()["cache_hit"] is False and tight.summary()["cache_hit"] is True
+    assert len(list(compiling.glob("tether_dop853-*.casadi"))) == 1
+    assert tight.steps > loose.steps
+
+
+def test_no_compiler_files_left_in_the_working_directory(compiling, tmp_path_factory,
+                                                         monkeypatch):
+    """A loaded compiled Function keeps a jit_tmp*.c file in the working directory while it
+    lives: that must be the cache's scratch directory, not the user's."""
+    from tether_ocp.integration import GridIntegrator, IntegratorSettings, Scaling
+
+    work = tmp_path_factory.mktemp("work")
+    monkeypatch.chdir(work)
+    model, p, x0 = tether_ocp.prepare(SCENARIO)
+    scaling = Scaling.at_initial_state(model, x0, p)
+    built = GridIntegrator(model, IntegratorSettings(), [0.0, 10.0], scaling)
+    loaded = GridIntegrator(model, IntegratorSettings(), [0.0, 10.0], scaling)
+    assert not built.build_info.cache_hit and loaded.build_info.cache_hit
+    assert list(work.iterdir()) == []
+    assert any((compiling / "scratch").glob("jit_tmp*"))  # where they are instead

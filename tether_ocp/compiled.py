@@ -81,7 +81,7 @@ def cached(name: str, key_material: str, build: Callable[[dict], ca.Function]
     path = cache_dir() / f"{name}-{digest}.casadi"
     if path.exists():
         try:
-            return ca.Function.load(str(path)), BuildInfo(True, True, time.perf_counter() - start)
+            return _load(path), BuildInfo(True, True, time.perf_counter() - start)
         except RuntimeError:  # a truncated or foreign file: rebuild it
             path.unlink(missing_ok=True)
     options = {"jit": True, "compiler": "shell", "jit_serialize": "embed",
@@ -98,4 +98,19 @@ def cached(name: str, key_material: str, build: Callable[[dict], ca.Function]
         finally:
             os.chdir(here)
     partial.replace(path)  # atomic: a concurrent reader sees the whole file or none
-    return ca.Function.load(str(path)), BuildInfo(True, False, time.perf_counter() - start)
+    return _load(path), BuildInfo(True, False, time.perf_counter() - start)
+
+
+def _load(path: Path) -> ca.Function:
+    """Function.load from the cache's scratch directory: a loaded Function keeps a
+    ``jit_tmp*.c`` file in the working directory while it lives, which belongs there
+    and not in the user's directory."""
+    scratch = cache_dir() / "scratch"
+    scratch.mkdir(parents=True, exist_ok=True)
+    with _LOCK:
+        here = os.getcwd()
+        os.chdir(scratch)
+        try:
+            return ca.Function.load(str(path))
+        finally:
+            os.chdir(here)
