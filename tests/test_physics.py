@@ -70,6 +70,20 @@ def relative_initial_state(sc: tether_ocp.Scenario):
     return (y[0:3], y[3:6], y[6:9], y[9:12]), dict(zip(model.params.names, p)), model
 
 
+def reference_for(sc: tether_ocp.Scenario, t_s: np.ndarray) -> dict:
+    """tests/reference.py's trajectory (keys tension, d, ...) from the scenario's initial
+    state on the times t_s."""
+    (r_cm0, v_cm0, d0, d_dot0), par, _ = relative_initial_state(sc)
+    return reference_trajectory(par["m1_kg"], par["m2_kg"], par["length_m"], par["gm_m3_s2"],
+                                r_cm0, v_cm0, d0, d_dot0, t_s)
+
+
+def tension_error(trajectory: tether_ocp.Trajectory, reference: dict) -> float:
+    """max |T - T_ref| / max |T_ref|."""
+    peak = np.max(np.abs(reference["tension"]))
+    return float(np.max(np.abs(trajectory.tension_N - reference["tension"])) / peak)
+
+
 def zero_crossings(t: np.ndarray, y: np.ndarray) -> np.ndarray:
     """Times of the sign changes of y(t), linearly interpolated between samples."""
     i = np.flatnonzero(np.sign(y[:-1]) * np.sign(y[1:]) < 0)
@@ -179,22 +193,21 @@ def test_accuracy_against_reference(path):
     is run with on_slack = "continue": the reference is the same rigid model (T < 0
     allowed), so the whole 3 orbits are compared."""
     sc = tether_ocp.load_scenario(path).updated({"propagation": {"duration_orbits": 3.0}})
-    (r_cm0, v_cm0, d0, d_dot0), par, model = relative_initial_state(sc)
+    model = tether_ocp.build_model(sc)
     if sc.forces.gravity != "point-mass" or not model.conservative:
         pytest.skip("the reference models point-mass gravity and a constant length only")
     tr = tether_ocp.simulate(sc, on_slack="continue")
     assert tr.status == "completed"
     assert tr.t_s[-1] == pytest.approx(sc.propagation.duration_s, abs=sc.propagation.output_step_s)
-    ref = reference_trajectory(par["m1_kg"], par["m2_kg"], par["length_m"], par["gm_m3_s2"],
-                               r_cm0, v_cm0, d0, d_dot0, tr.t_s)
+    ref = reference_for(sc, tr.t_s)
     peak = np.max(np.abs(ref["tension"]))
-    tension_error = float(np.max(np.abs(tr.tension_N - ref["tension"])) / peak)
+    error = tension_error(tr, ref)
     angle_error = float(np.max(tether_angle_deg(tr.r2_m - tr.r1_m, ref["d"])))
     angle_tol = 1e-3 if path.stem.startswith("fig06") else 1e-4
     slack = "" if tr.slack_t_s is None else f", slack at {tr.slack_t_s:.2f} s (continued)"
-    print(f"\n{path.stem}: tension error {tension_error:.2e} of peak {peak * 1e3:.4f} mN, "
+    print(f"\n{path.stem}: tension error {error:.2e} of peak {peak * 1e3:.4f} mN, "
           f"tether direction error {angle_error:.2e} deg (tol {angle_tol:g}){slack}")
-    assert tension_error <= 1e-6
+    assert error <= 1e-6
     assert angle_error <= angle_tol
 
 

@@ -14,16 +14,15 @@ import pytest
 
 import tether_ocp
 from tether_ocp.integration import IntegrationError, IntegratorSettings, Scaling, Stepper
-from tether_ocp.runge_kutta import Dop853, Tableau, dop853_chunk
+from tether_ocp.runge_kutta import Tableau, dop853, dop853_chunk
 
-from reference import reference_trajectory
-from test_physics import SCENARIO_DIR, relative_initial_state, scenario
+from test_physics import SCENARIO_DIR, reference_for, scenario, tension_error
 
 
-def _oscillator(omega: float = 1.3) -> Dop853:
+def _oscillator(omega: float = 1.3):
     t, y, p = ca.SX.sym("t"), ca.SX.sym("y", 2), ca.SX.sym("p", 1)
     rhs = ca.Function("rhs", [t, y, p], [ca.vertcat(y[1], -p[0] ** 2 * y[0])])
-    return Dop853(dop853_chunk(rhs, {}), rhs, 10**6)
+    return dop853(dop853_chunk(rhs, {}), rhs, 10**6)
 
 
 def test_tableau_is_consistent():
@@ -59,15 +58,11 @@ def test_fig05_against_the_reference():
     independent DOP853 reference (tests/reference.py): tension within 1e-8 of the peak,
     and closer than the default IDAS run."""
     sc = scenario("fig05_beta20_alphadot", {"propagation": {"duration_orbits": 3.0}})
-    (r_cm0, v_cm0, d0, d_dot0), par, _ = relative_initial_state(sc)
     fast = tether_ocp.simulate(sc.updated({"propagation": {"integrator": "dop853",
                                                             "rtol": 1e-13}}))
-    ref = reference_trajectory(par["m1_kg"], par["m2_kg"], par["length_m"], par["gm_m3_s2"],
-                               r_cm0, v_cm0, d0, d_dot0, fast.t_s)
-    peak = np.max(np.abs(ref["tension"]))
-    error = float(np.max(np.abs(fast.tension_N - ref["tension"])) / peak)
-    idas = tether_ocp.simulate(sc)
-    idas_error = float(np.max(np.abs(idas.tension_N - ref["tension"])) / peak)
+    ref = reference_for(sc, fast.t_s)
+    error = tension_error(fast, ref)
+    idas_error = tension_error(tether_ocp.simulate(sc), ref)
     print(f"\nfig05 3 orbits: dop853 1e-13 tension error {error:.1e} ({fast.steps} steps), "
           f"idas default {idas_error:.1e}")
     assert error <= 1e-8
@@ -130,7 +125,7 @@ def test_rejected_last_step_shrinks():
     and is far too long. Exact: y(3) = (cos 100 - cos 120) / 40."""
     t, y, p = ca.SX.sym("t"), ca.SX.sym("y", 1), ca.SX.sym("p", 1)
     rhs = ca.Function("rhs", [t, y, p], [ca.if_else(t < 2.5, 0, ca.sin(p[0] * t))])
-    integrator = Dop853(dop853_chunk(rhs, {}), rhs, 10**5)
+    integrator = dop853(dop853_chunk(rhs, {}), rhs, 10**5)
     end = integrator(np.array([0.0]), np.array([40.0]), 1e-12, 0.0, 3.0, 1, 3.0)[-1, 0]
     stats = integrator.stats()
     print(f"\nclipped and rejected: {stats}, error {end - (np.cos(100) - np.cos(120)) / 40:.1e}")

@@ -2,9 +2,12 @@
 
 ``idas`` integrates the index-1 DAE (tension as algebraic variable); ``cvodes``
 the ODE with the tension eliminated (Adams, like the paper's ode113, or BDF);
-``dop853`` the same ODE with Dormand and Prince's explicit 8th-order pair, compiled
-whole (:mod:`tether_ocp.runge_kutta`): the fastest at tight tolerances, numerical only
-(no CasADi derivatives through it; use idas or cvodes for sensitivities).
+``dop853`` the same ODE with Dormand and Prince's explicit 8th-order pair
+(:mod:`tether_ocp.runge_kutta`), ``taylor`` with a Taylor method of order ~20 for
+smooth models such as point-mass gravity (:mod:`tether_ocp.taylor`). These two are
+compiled whole, step loop included (:mod:`tether_ocp.stepping`): the fastest at tight
+tolerances, numerical only (no CasADi derivatives through them; use idas or cvodes for
+sensitivities).
 
 The integrators control component i to ``rtol |y_i| + atol``. The state mixes 7e6 m
 positions with a 10 m tether, so all integrators work on nondimensional states
@@ -19,15 +22,21 @@ are parameters of the integrator, so a compiled integrator serves any initial st
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
 from tether_ocp.compiled import BuildInfo, cached
 from tether_ocp.model import TetherModel
-from tether_ocp.runge_kutta import Dop853, dop853_chunk
+from tether_ocp import runge_kutta, stepping
+from tether_ocp import taylor as taylor_module
+from tether_ocp.runge_kutta import dop853, dop853_chunk
+from tether_ocp.stepping import ChunkedIntegrator
+from tether_ocp.taylor import taylor, taylor_chunk, taylor_order, unsupported_operations
 
-INTEGRATORS = ("idas", "cvodes", "dop853")
+INTEGRATORS = ("idas", "cvodes", "dop853", "taylor")
+ONE_STEP = ("dop853", "taylor")
 CVODES_METHODS = ("adams", "bdf")
 
 
@@ -41,11 +50,11 @@ class IntegratorSettings:
 
     Parameters
     ----------
-    method : ``"idas"`` (DAE), ``"cvodes"`` or ``"dop853"`` (ODE).
+    method : ``"idas"`` (DAE), ``"cvodes"``, ``"dop853"`` or ``"taylor"`` (ODE).
     rtol : relative tolerance; the absolute tolerance is rtol times each state's scale.
     cvodes_method : ``"adams"`` or ``"bdf"`` (CVODES only).
-    max_num_steps : step limit per output interval (SUNDIALS); for dop853, the limit on
-        step attempts of one whole integration is 100 times this.
+    max_num_steps : step limit per output interval (SUNDIALS); for dop853 and taylor,
+        the limit on step attempts of one whole integration is 100 times this.
     """
 
     method: str = "idas"
@@ -119,11 +128,11 @@ class GridIntegrator:
     def __call__(self, x0: np.ndarray, p: np.ndarray) -> np.ndarray:
         """States (len(grid), 12) in SI units; raises IntegrationError on failure."""
         x0 = np.asarray(x0, dtype=float).ravel()
-        if isinstance(self._integrator, Dop853):
+        if isinstance(self._integrator, ChunkedIntegrator):
             steps = np.diff(self.grid)
             if not np.allclose(steps, steps[0], rtol=1e-12, atol=0):
-                raise ValueError("dop853 needs a uniform output grid")
-            states = _numeric(_advance_dop853, self._integrator, self._scaling, self._settings,
+                raise ValueError(f"{self._settings.method} needs a uniform output grid")
+            states = _numeric(_advance_one_step, self._integrator, self._scaling, self._settings,
                               x0, p, self.grid[0], steps[0], len(steps), self.grid[-1])
         else:
             states = _numeric(_advance, self._integrator, self._model, self._scaling,
@@ -162,17 +171,18 @@ class Stepper:
         x0 = np.asarray(x0, dtype=float).ravel()
         if h == 0.0:
             return x0[None, :]
-        if isinstance(self._integrator, Dop853):
-            return _numeric(_advance_dop853, self._integrator, self._scaling, self._settings,
+        if isinstance(self._integrator, ChunkedIntegrator):
+            return _numeric(_advance_one_step, self._integrator, self._scaling, self._settings,
                             x0, p, t0, h / self._outputs, self._outputs, t0 + h)
         return _numeric(_advance, self._integrator, self._model, self._scaling,
                         self._settings, ca.DM(x0), ca.DM(p), (t0, h), t0).T
 
     def symbolic(self, x0: ca.MX, p: ca.MX, t0: float, h: float) -> ca.MX:
         """The state at t0 + h as an MX expression of x0 and p."""
-        if isinstance(self._integrator, Dop853):
-            raise ValueError("dop853 integrates numerically only: CasADi cannot differentiate "
-                             "through it; use integrator 'idas' or 'cvodes' for derivatives")
+        if isinstance(self._integrator, ChunkedIntegrator):
+            raise ValueError(f"{self._settings.method} integrates numerically only: CasADi "
+                             "cannot differentiate through it; use integrator 'idas' or "
+                             "'cvodes' for derivatives")
         out = _advance(self._integrator, self._model, self._scaling, self._settings, x0, p,
                        (t0, h), t0)
         return out[:, -1]
@@ -189,8 +199,8 @@ def _build(model: TetherModel, settings: IntegratorSettings, scaling: Scaling,
     scales = ca.SX.sym("scales", 14)  # 12 states, the tension unit, the constraint
     s, tension_unit, constraint_scale = scales[:12], scales[12], scales[13]
     y = ca.SX.sym("y", 12)
-    if settings.method == "dop853":
-        return _build_dop853(model, settings, scales, y)
+    if settings.method in ONE_STEP:
+        return _build_one_step(model, settings, scales, y)
     zeta = ca.SX.sym("zeta")
     p = ca.vertcat(model.params.symbol, scales)
     if timed:
@@ -221,23 +231,46 @@ def _build(model: TetherModel, settings: IntegratorSettings, scaling: Scaling,
                                                         {**opts, **jit}))
 
 
-def _build_dop853(model: TetherModel, settings: IntegratorSettings, scales: ca.SX,
-                  y: ca.SX) -> tuple[Dop853, BuildInfo]:
-    """The compiled DOP853 chunk of the scaled ODE; rtol and the grid are its inputs, so
-    one build serves every tolerance and output grid."""
+def _build_one_step(model: TetherModel, settings: IntegratorSettings, scales: ca.SX,
+                    y: ca.SX) -> tuple[ChunkedIntegrator, BuildInfo]:
+    """The compiled step loop of dop853 or taylor on the scaled ODE. rtol and the grid are
+    its inputs, so one build serves every output grid and (dop853) every tolerance, (taylor)
+    every tolerance of the same order."""
     t = ca.SX.sym("t")
     s = scales[:12]
     ode = ca.substitute(model.ode_expr, ca.vertcat(model.t, model.x), ca.vertcat(t, s * y)) / s
     rhs = ca.Function("rhs", [t, y, ca.vertcat(model.params.symbol, scales)], [ode])
-    # the key is the whole algorithm with the model inside (the uncompiled chunk)
-    chunk, info = cached("tether_dop853", dop853_chunk(rhs, {}).serialize(),
-                         lambda jit: dop853_chunk(rhs, jit))
-    return Dop853(chunk, rhs, 100 * settings.max_num_steps), info
+    limit = 100 * settings.max_num_steps
+    order = 8 if settings.method == "dop853" else taylor_order(settings.rtol)
+    if settings.method == "dop853":
+        def build(jit):
+            return dop853_chunk(rhs, jit)
+
+        def wrap(chunk):
+            return dop853(chunk, rhs, limit)
+    else:
+        def build(jit):
+            return taylor_chunk(rhs, order, jit)
+
+        def wrap(chunk):
+            return taylor(chunk, order, limit)
+    if settings.method == "taylor":
+        missing = unsupported_operations(rhs)
+        if missing:
+            raise ValueError(f"integrator 'taylor' needs a smooth right-hand side; this model "
+                             f"uses {', '.join(missing)} (piecewise or special terms, e.g. the "
+                             "atmosphere, the shadow, the ephemeris): use 'dop853'")
+    # the key: the model, the method and its order, and the code that builds the loop
+    code = "".join(Path(module.__file__).read_text() for module in (stepping, runge_kutta,
+                                                                    taylor_module))
+    key = "\n".join([settings.method, str(order), rhs.serialize(), code])
+    chunk, info = cached(f"tether_{settings.method}", key, build)
+    return wrap(chunk), info
 
 
-def _advance_dop853(integrator: Dop853, scaling: Scaling, settings: IntegratorSettings,
-                    x0: np.ndarray, p, t0: float, dt: float, outputs: int,
-                    t_end: float) -> np.ndarray:
+def _advance_one_step(integrator: ChunkedIntegrator, scaling: Scaling,
+                      settings: IntegratorSettings, x0: np.ndarray, p, t0: float, dt: float,
+                      outputs: int, t_end: float) -> np.ndarray:
     """SI states (outputs, 12) at t0 + j dt, j = 1..outputs (the last at t_end)."""
     scales = scaling.states
     p_all = np.concatenate((np.asarray(p, dtype=float).ravel(), scales,
@@ -283,6 +316,6 @@ def _numeric(function, *args) -> np.ndarray:
 
 def _sundials_reason(message: str) -> str:
     for line in message.splitlines():
-        if "IDA_" in line or "CV_" in line or "dop853:" in line:
+        if "IDA_" in line or "CV_" in line or line.startswith(tuple(f"{m}:" for m in ONE_STEP)):
             return f"integration failed: {line.strip()}"
     return "integration failed: " + message.strip().splitlines()[-1]

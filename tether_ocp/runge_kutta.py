@@ -7,15 +7,9 @@ usual step-size control (safety 0.9, factor in [0.2, 10], exponent -1/8). On smo
 orbital problems at tight tolerances a one-step method of order 8 takes several times
 fewer steps than SUNDIALS' variable-order multistep methods, and it restarts for free.
 
-The whole loop runs in compiled C. One CasADi Function makes ``CHUNK`` step attempts
-(a ``mapaccum`` over an attempt that a Switch turns into a no-op once the end is
-reached, so unused attempts cost no stages). Outputs come from DOP853's continuous
-extension of order 7 (three more stages, computed, by a second Switch, only for steps
-that contain an output time); the last step ends exactly at the end time. Python calls
-the chunk until the end and evaluates the interpolants at the output times.
-
-Outputs must be uniform in time (t0 + j dt, j = 1..n): the grids of
-:func:`tether_ocp.simulation.output_grid` and of a Stepper are.
+The step loop is compiled whole (:mod:`tether_ocp.stepping`). Outputs come from
+DOP853's continuous extension of order 7: three more stages, computed (by a Switch) only
+for steps that contain an output time; the last step ends exactly at the end time.
 """
 
 from __future__ import annotations
@@ -26,17 +20,11 @@ import casadi as ca
 import numpy as np
 from scipy.integrate import DOP853 as _SCIPY_DOP853
 
-CHUNK = 256
-"""Step attempts per call of the compiled Function."""
+from tether_ocp.stepping import HEAD, ChunkedIntegrator, chunk_function, output_needed
 
 SAFETY, MIN_FACTOR, MAX_FACTOR = 0.9, 0.2, 10.0
 _EXPONENT = -1.0 / 8.0  # 1 / (error estimator order + 1)
-_HEAD = 4  # carry = (t, h, accepted, rejected, y, f)
 _POWERS = 7  # the continuous extension's coefficient vectors
-
-
-class RungeKuttaError(RuntimeError):
-    """The step size underflowed, the state became non-finite or the attempts ran out."""
 
 
 @dataclass(frozen=True)
@@ -68,23 +56,21 @@ def _combination(weights, vectors):
 
 
 def dop853_chunk(rhs: ca.Function, jit_options: dict) -> ca.Function:
-    """The compiled chunk of attempts for ``rhs(t, y, p) -> dy/dt`` (y scaled to O(1)).
+    """The compiled chunk of DOP853 attempts for ``rhs(t, y, p) -> dy/dt`` (y scaled to O(1)).
 
-    Carry c = (t, h, accepted, rejected, y, f(t, y)); q = (t0, dt, t_end, rtol, p) with
-    the outputs at t0 + j dt. ``chunk(c, q) -> (C, D)``: C the carry after each of the
-    ``CHUNK`` attempts (columns), D per attempt (1 if it holds an interpolant, t_old, h,
-    y_old, F_0..F_6) for the steps that contain an output. Tolerance: each step's error
-    estimate, scaled by rtol (1 + max(|y|, |y_new|)) per component, has RMS <= 1.
+    Carry (t, h, accepted, rejected, y, f(t, y)); record payload (y_old, F_0..F_6) for
+    the steps that contain an output (see :mod:`tether_ocp.stepping`). Tolerance: each
+    step's error estimate, scaled by rtol (1 + max(|y|, |y_new|)) per component, has
+    RMS <= 1.
     """
     tab = Tableau.dop853()
     n = rhs.size1_in(1)
     # MX: the stages call rhs (generated once) instead of inlining 16 copies of it
-    c = ca.MX.sym("c", _HEAD + 2 * n)
+    c = ca.MX.sym("c", HEAD + 2 * n)
     q = ca.MX.sym("q", 4 + rhs.size1_in(2))
-    t, h, accepted, rejected = ca.vertsplit(c[:_HEAD])
-    y, f0 = c[_HEAD:_HEAD + n], c[_HEAD + n:]
-    t0, dt, t_end, rtol = ca.vertsplit(q[:4])
-    p = q[4:]
+    t, h, accepted, rejected = ca.vertsplit(c[:HEAD])
+    y, f0 = c[HEAD:HEAD + n], c[HEAD + n:]
+    t_end, rtol, p = q[2], q[3], q[4:]
 
     clipped = h >= t_end - t
     step = ca.if_else(clipped, t_end - t, h)
@@ -108,9 +94,6 @@ def dop853_chunk(rhs: ca.Function, jit_options: dict) -> ca.Function:
         accepted + accept, rejected + (1 - accept),
         ca.if_else(accept, y_new, y), ca.if_else(accept, stages[-1], f0))
 
-    # an output time in [t, t_new], generously (rounding): the interpolant is needed
-    first, last = ca.ceil((t - t0) / dt - 1e-9), ca.floor((t_new - t0) / dt + 1e-9)
-    needed = ca.logic_and(accept, ca.logic_or(first <= last, clipped))
     k_in, y_end = ca.MX.sym("k", n, len(stages)), ca.MX.sym("y_new", n)
     extra = [k_in[:, j] for j in range(len(stages))]
     for a, c_extra in zip(tab.a_extra, tab.c_extra):
@@ -118,88 +101,36 @@ def dop853_chunk(rhs: ca.Function, jit_options: dict) -> ca.Function:
     delta = y_end - y
     coefficients = [delta, step * f0 - delta, 2 * delta - step * (extra[len(stages) - 1] + f0),
                     *(step * _combination(row, extra) for row in tab.d)]
-    interpolant = ca.vertcat(1, t, step, y, *coefficients)
+    record = ca.vertcat(1, t, step, y, *coefficients)
     inputs = [c, q, k_in, y_end]
     dense = ca.Function.conditional("dop853_dense", [ca.Function(
-        "dop853_no_dense", inputs, [ca.MX.zeros(interpolant.shape)])], ca.Function(
-        "dop853_interpolant", inputs, [interpolant]))
+        "dop853_no_dense", inputs, [ca.MX.zeros(record.shape)])], ca.Function(
+        "dop853_interpolant", inputs, [record]))
+    needed = ca.logic_and(accept, output_needed(t, t_new, q))
     attempt = ca.Function("dop853_attempt", [c, q], [
         carry, dense(needed, c, q, ca.horzcat(*stages), y_new)])
-    idle = ca.Function("dop853_idle", [c, q], [c, ca.MX.zeros(interpolant.shape)])
-    switch = ca.Function.conditional("dop853_switch", [idle], attempt)
-    body = ca.Function("dop853_body", [c, q], switch(t < t_end, c, q))
-    chunk = body.mapaccum("dop853_chunk", CHUNK)
-    return ca.Function("tether_dop853", [c, q], chunk(c, ca.repmat(q, 1, CHUNK)),
-                       ["c", "q"], ["carries", "interpolants"], jit_options)
+    return chunk_function("dop853", attempt, jit_options)
 
 
-class Dop853:
-    """A compiled DOP853 propagator of ``rhs(t, y, p)`` (y scaled to O(1)).
+def dop853(chunk: ca.Function, rhs: ca.Function, max_attempts: int) -> ChunkedIntegrator:
+    """The integrator of a :func:`dop853_chunk`; ``rhs`` gives the first derivative."""
 
-    ``chunk`` comes from :func:`dop853_chunk` (compiled or not); ``rhs`` gives the
-    first derivative. Calls go through CasADi's buffer interface (no copies).
-    """
+    def start(t0, y0, p, rtol, t_end):
+        f0 = np.asarray(rhs(t0, y0, p)).ravel()
+        return np.concatenate(([t0, _initial_step(y0, f0, rtol, t_end - t0), 0, 0], y0, f0))
 
-    def __init__(self, chunk: ca.Function, rhs: ca.Function, max_attempts: int):
-        self._chunk, self._rhs, self.max_attempts = chunk, rhs, max_attempts
-        self._buffer, self._evaluate = chunk.buffer()
-        self._carry = np.zeros(chunk.size1_in(0))
-        self._q = np.zeros(chunk.size1_in(1))
-        self._carries = np.zeros((CHUNK, chunk.size1_out(0)))  # row-major = CasADi's columns
-        self._interpolants = np.zeros((CHUNK, chunk.size1_out(1)))
-        for i, array in enumerate((self._carry, self._q)):
-            self._buffer.set_arg(i, memoryview(array))
-        for i, array in enumerate((self._carries, self._interpolants)):
-            self._buffer.set_res(i, memoryview(array))
-        self._stats: dict = {}
+    def dense(payloads, owner, theta, h):
+        """Hairer's continuous extension, Horner in x and 1 - x (scipy's form)."""
+        n = payloads.shape[0] // (_POWERS + 1)  # y_old, F_0..F_6
+        x = theta / h
+        P = payloads.reshape(_POWERS + 1, n, -1).take(owner, axis=2)
+        y = np.zeros((n, x.size))
+        for i in range(_POWERS, 0, -1):  # in place
+            y += P[i]
+            y *= x if (_POWERS - i) % 2 == 0 else 1 - x
+        return y + P[0]
 
-    def stats(self) -> dict:
-        """{"nsteps": accepted steps, "n_rejected": rejected attempts} of the last run."""
-        return dict(self._stats)
-
-    def __call__(self, y0: np.ndarray, p: np.ndarray, rtol: float, t0: float, dt: float,
-                 outputs: int, t_end: float) -> np.ndarray:
-        """Scaled states (outputs, n) at t0 + j dt, j = 1..outputs (the last taken as t_end)."""
-        y0 = np.asarray(y0, dtype=float).ravel()
-        n = y0.size
-        p = np.asarray(p, dtype=float).ravel()
-        f0 = np.asarray(self._rhs(t0, y0, p)).ravel()
-        self._carry[:] = np.concatenate(([t0, _initial_step(y0, f0, rtol, t_end - t0), 0, 0],
-                                         y0, f0))
-        self._q[:] = np.concatenate(([t0, dt, t_end, rtol], p))
-        pieces = []
-        while self._carry[0] < t_end:
-            self._evaluate()
-            pieces.append(self._interpolants[self._interpolants[:, 0] == 1])
-            self._carry[:] = self._carries[-1]
-            self._check(t_end)
-        steps = np.vstack(pieces).T
-        t_old, h = steps[1], steps[2]
-        times = t0 + dt * np.arange(1, outputs + 1)
-        times[-1] = t_end
-        owner = np.searchsorted(t_old + h, times, side="left")  # first step ending at or after t
-        owner = np.minimum(owner, steps.shape[1] - 1)
-        if np.any(times < t_old[owner]) or np.any(times > t_old[owner] + h[owner] * (1 + 1e-12)):
-            raise RungeKuttaError("dop853: an output time fell outside the interpolated steps")
-        x = (times - t_old[owner]) / h[owner]
-        y_old = steps[3:3 + n, owner]
-        y = np.zeros_like(y_old)
-        for i, f in enumerate(steps[3 + n:, owner].reshape(_POWERS, n, -1)[::-1]):
-            y = (y + f) * (x if i % 2 == 0 else 1 - x)  # Horner in x and 1 - x (scipy's form)
-        states = (y + y_old).T
-        states[-1] = self._carry[_HEAD:_HEAD + n]  # the last step ends exactly at t_end
-        self._stats = {"nsteps": int(self._carry[2]), "n_rejected": int(self._carry[3])}
-        return states
-
-    def _check(self, t_end: float) -> None:
-        carry = self._carry
-        if not np.all(np.isfinite(carry)):
-            raise RungeKuttaError(f"dop853: the state became non-finite near t = {carry[0]:.6g} s")
-        if carry[2] + carry[3] > self.max_attempts:
-            raise RungeKuttaError(f"dop853: more than {self.max_attempts} step attempts before "
-                                  f"t = {t_end:.6g} s (stopped at {carry[0]:.6g} s)")
-        if carry[1] <= 16 * np.finfo(float).eps * max(abs(carry[0]), 1.0):
-            raise RungeKuttaError(f"dop853: step size underflow at t = {carry[0]:.6g} s")
+    return ChunkedIntegrator("dop853", chunk, start, dense, max_attempts)
 
 
 def _initial_step(y0: np.ndarray, f0: np.ndarray, rtol: float, span: float) -> float:

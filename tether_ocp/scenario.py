@@ -179,8 +179,9 @@ class Propagation:
     output_step_s : float
         Spacing of the output samples, s.
     integrator : str
-        ``"idas"`` (DAE with the tension as algebraic state), ``"cvodes"`` (ODE) or
-        ``"dop853"`` (the ODE by a compiled explicit 8th-order Runge-Kutta pair).
+        ``"idas"`` (DAE with the tension as algebraic state), ``"cvodes"`` (ODE),
+        ``"dop853"`` (the ODE by a compiled explicit 8th-order Runge-Kutta pair) or
+        ``"taylor"`` (a compiled Taylor method; smooth models such as point mass only).
     cvodes_method : str
         ``"adams"`` or ``"bdf"``; used by CVODES only.
     rtol : float
