@@ -53,8 +53,9 @@ CASES = {  # scenario, overrides, reference (method, rtol), cross-checks, peer t
                             {"DOP853": [1e-8, 1e-10, 1e-12], "Radau": [1e-8]}),
 }
 OURS = {"idas": ("idas", "adams"), "cvodes-adams": ("cvodes", "adams"),
-        "cvodes-bdf": ("cvodes", "bdf"), "dop853": ("dop853", "adams")}
-TIGHTER = {"dop853": [1e-14, 1e-15]}  # beyond SUNDIALS' useful range
+        "cvodes-bdf": ("cvodes", "bdf"), "dop853": ("dop853", "adams"),
+        "taylor": ("taylor", "adams")}
+TIGHTER = {"dop853": [1e-14, 1e-15], "taylor": [1e-14, 1e-15, 1e-16]}  # beyond SUNDIALS' range
 
 
 def _scenario(case: str):
@@ -191,6 +192,8 @@ def main(argv=None) -> int:
         print(f"reference {ref_method} {ref_rtol:g}; cross-checks (tension, position m): "
               f"{cross}", flush=True)
         for method in OURS:
+            if method == "taylor" and scenario.forces.perturbed:
+                continue  # refused: the perturbed model has piecewise terms
             for rtol in rtols + ([] if args.quick else TIGHTER.get(method, [])):
                 run = _ours(scenario, method, rtol, runs)
                 tr = run["trajectory"]

@@ -54,7 +54,8 @@ def taylor_coefficients(rhs: ca.Function, order: int) -> ca.Function:
     t, y, p = (ca.SX.sym(name, rhs.size1_in(i)) for i, name in enumerate("typ"))
     n = y.numel()
     Y = [[y[i]] for i in range(n)]  # the solution's coefficients, grown order by order
-    program = _program(rhs)
+    # repeated subexpressions merged first: each product costs order^2 / 2 here
+    program = _program(ca.Function("rhs", [t, y, p], [ca.cse(rhs(t, y, p))]))
     value: list = [None] * len(program)  # a number/SX (constant in time) or a coefficient list
     pairs: dict[int, tuple[list, list]] = {}  # sin and cos of one argument, computed together
     outputs: list = [None] * n
