@@ -80,6 +80,15 @@ def test_bad_override_names_the_key(override, key, capsys):
     assert key in capsys.readouterr().err
 
 
+def test_integrator_that_cannot_take_the_model_is_one_line(capsys):
+    """taylor on the perturbed fig07 model: refused before any build, naming the key."""
+    path = next(p for p in SCENARIOS if p.stem == "fig07_perturbed_baseline")
+    assert main(["run", str(path), "--set", "propagation.integrator='taylor'"]) == EXIT_ERROR
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1
+    assert "[propagation] integrator = 'taylor'" in lines[0] and "use 'dop853'" in lines[0]
+
+
 def test_unknown_output_type_is_refused(tmp_path, capsys):
     assert main(["run", str(SCENARIOS[0]), "--out", str(tmp_path / "x.xlsx")]) == EXIT_ERROR
     assert ".csv or .nc" in capsys.readouterr().err

@@ -86,6 +86,8 @@ def test_fig05_against_the_reference():
 def test_perturbed_models_are_refused_with_the_reason():
     sc = scenario("fig07_perturbed_baseline", {"propagation": {"integrator": "taylor",
                                                                 "duration_s": 60.0}})
-    with pytest.raises(ValueError, match=r"integrator 'taylor' needs a smooth right-hand side; "
-                                         r"this model uses .*if_else_zero.*: use 'dop853'"):
+    with pytest.raises(tether_ocp.ScenarioError,
+                       match=r"fig07_perturbed_baseline.toml: \[propagation\] integrator = "
+                             r"'taylor': needs a smooth right-hand side; this model uses "
+                             r".*if_else_zero.*; use 'dop853'"):
         tether_ocp.simulate(sc)

@@ -44,6 +44,10 @@ class IntegrationError(RuntimeError):
     """SUNDIALS failed (too much work, step size underflow, ...)."""
 
 
+class UnsupportedModelError(ValueError):
+    """The chosen integrator cannot integrate this model (the message says why)."""
+
+
 @dataclass(frozen=True)
 class IntegratorSettings:
     """Choice and tolerances of the integrator.
@@ -236,10 +240,8 @@ def _build_one_step(model: TetherModel, settings: IntegratorSettings, scales: ca
     """The compiled step loop of dop853 or taylor on the scaled ODE. rtol and the grid are
     its inputs, so one build serves every output grid and (dop853) every tolerance, (taylor)
     every tolerance of the same order."""
-    t = ca.SX.sym("t")
-    s = scales[:12]
-    ode = ca.substitute(model.ode_expr, ca.vertcat(model.t, model.x), ca.vertcat(t, s * y)) / s
-    rhs = ca.Function("rhs", [t, y, ca.vertcat(model.params.symbol, scales)], [ode])
+    rhs = _scaled_rhs(model, scales, y)
+    check_supported(model, settings, rhs)
     limit = 100 * settings.max_num_steps
     order = 8 if settings.method == "dop853" else taylor_order(settings.rtol)
     if settings.method == "dop853":
@@ -254,18 +256,35 @@ def _build_one_step(model: TetherModel, settings: IntegratorSettings, scales: ca
 
         def wrap(chunk):
             return taylor(chunk, order, limit)
-    if settings.method == "taylor":
-        missing = unsupported_operations(rhs)
-        if missing:
-            raise ValueError(f"integrator 'taylor' needs a smooth right-hand side; this model "
-                             f"uses {', '.join(missing)} (piecewise or special terms, e.g. the "
-                             "atmosphere, the shadow, the ephemeris): use 'dop853'")
     # the key: the model, the method and its order, and the code that builds the loop
     code = "".join(Path(module.__file__).read_text() for module in (stepping, runge_kutta,
                                                                     taylor_module))
     key = "\n".join([settings.method, str(order), rhs.serialize(), code])
     chunk, info = cached(f"tether_{settings.method}", key, build)
     return wrap(chunk), info
+
+
+def check_supported(model: TetherModel, settings: IntegratorSettings,
+                    rhs: ca.Function | None = None) -> None:
+    """Raise UnsupportedModelError if the integrator cannot integrate the model (taylor
+    needs a right-hand side with Taylor recurrences for all its operations)."""
+    if settings.method != "taylor":
+        return
+    if rhs is None:
+        rhs = _scaled_rhs(model, ca.SX.sym("scales", 14), ca.SX.sym("y", 12))
+    missing = unsupported_operations(rhs)
+    if missing:
+        raise UnsupportedModelError(
+            f"needs a smooth right-hand side; this model uses {', '.join(missing)} "
+            "(piecewise or special terms: atmosphere, shadow, ephemeris); use 'dop853'")
+
+
+def _scaled_rhs(model: TetherModel, scales: ca.SX, y: ca.SX) -> ca.Function:
+    """rhs(t, y, (p, scales)) = ode(t, s y, p) / s, s = scales[:12]: the ODE on y = x / s."""
+    t = ca.SX.sym("t")
+    s = scales[:12]
+    ode = ca.substitute(model.ode_expr, ca.vertcat(model.t, model.x), ca.vertcat(t, s * y)) / s
+    return ca.Function("rhs", [t, y, ca.vertcat(model.params.symbol, scales)], [ode])
 
 
 def _advance_one_step(integrator: ChunkedIntegrator, scaling: Scaling,

@@ -23,12 +23,13 @@ from tether_ocp.forces import (Drag, Geopotential, PointMassGravity, SolarRadiat
                                ThirdBodyGravity)
 from tether_ocp.gravity_models import load_gravity_model
 from tether_ocp.compiled import BuildInfo, compiler
-from tether_ocp.integration import GridIntegrator, IntegratorSettings, Scaling, Stepper
+from tether_ocp.integration import (GridIntegrator, IntegratorSettings, Scaling, Stepper,
+                                    UnsupportedModelError, check_supported)
 from tether_ocp.length import ConstantLength
 from tether_ocp.libration import tether_vector
 from tether_ocp.model import TetherModel
 from tether_ocp.orbit import elements_to_state
-from tether_ocp.scenario import VALID_ON_SLACK, Scenario
+from tether_ocp.scenario import VALID_ON_SLACK, Scenario, ScenarioError
 from tether_ocp.timescales import Epoch
 from tether_ocp.trajectory import Trajectory
 
@@ -158,6 +159,11 @@ def simulate(
     settings = IntegratorSettings(prop.integrator, prop.rtol, prop.cvodes_method)
     grid = output_grid(prop.duration_s, prop.output_step_s)
     scaling = Scaling.at_initial_state(model, x0, p)
+    try:
+        check_supported(model, settings)
+    except UnsupportedModelError as err:
+        raise ScenarioError(f"{scenario.source}: [propagation] integrator = "
+                            f"{prop.integrator!r}: {err}") from None
     builds: list[BuildInfo] = []
     if compiler() is not None:
         say("building the compiled integrator (cached after the first run of a model)")
