@@ -45,7 +45,7 @@ CASES = {  # scenario, overrides, reference (method, rtol), cross-checks, peer t
                              ("heyoka-longdouble", 1e-19),
                              (("dop853", 1e-15), ("scipy-DOP853", 2.3e-14), ("idas", 1e-13),
                               ("cvodes-adams", 1e-13), ("heyoka", 1e-16)),
-                             {"DOP853": [1e-8, 1e-10, 1e-12], "Radau": [1e-8, 1e-10]}),
+                             {"DOP853": [1e-8, 1e-10, 1e-12, 1e-13], "Radau": [1e-8, 1e-10]}),
     "fig07_perturbed_12h": ("fig07_perturbed_baseline.toml", {},
                             ("dop853", 1e-15),
                             (("dop853", 1e-14), ("idas", 1e-13), ("cvodes-adams", 1e-13),
@@ -222,6 +222,8 @@ def main(argv=None) -> int:
     if "fig07_perturbed_12h" in args.cases:
         results["peak_memory_fig07_12h_1s_output"] = _peak_memory_fig07_1s()
         results["builds_fig07"] = _cold_builds_fig07()
+    for data in results["cases"].values():  # cases kept from earlier runs: same definition
+        data["ratios"] = _ratios(data["rows"])
     (args.out / "work_precision.json").write_text(json.dumps(results, indent=1))
     _plot(results, args.out / "work_precision.png")
     print(f"wrote {args.out / 'work_precision.json'} and work_precision.png")
@@ -256,7 +258,7 @@ def _ratios(rows: list[dict]) -> dict:
         best = {}
         for row in rows:
             family = "ours" if not row["method"].startswith(("scipy", "heyoka")) else row["method"]
-            if row["tension_error"] <= target:
+            if 0 < row["tension_error"] <= target:  # 0: the reference itself
                 best[family] = min(best.get(family, np.inf), row["wall_s"])
         if "ours" in best:
             out[f"{target:.0e}"] = {

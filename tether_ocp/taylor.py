@@ -185,8 +185,10 @@ def taylor_chunk(rhs: ca.Function, order: int, jit_options: dict) -> ca.Function
     """
     coefficients = taylor_coefficients(rhs, order)
     n = rhs.size1_in(1)
-    c = ca.MX.sym("c", HEAD + n)
-    q = ca.MX.sym("q", 4 + rhs.size1_in(2))
+    # SX: the step is one flat function (an MX graph of vector operations costs ~4 us
+    # per step in calls and copies, as much as the order-13 coefficients themselves)
+    c = ca.SX.sym("c", HEAD + n)
+    q = ca.SX.sym("q", 4 + rhs.size1_in(2))
     t, steps, y = c[0], c[2], c[HEAD:]
     t_end, rtol, p = q[2], q[3], q[4:]
     C = coefficients(t, y, p)
