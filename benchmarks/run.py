@@ -280,7 +280,7 @@ def _plot(results: dict, path: Path) -> None:
         for method in methods:
             rows = sorted((r for r in data["rows"]  # the reference itself has error 0
                            if r["method"] == method and r["tension_error"] > 0),
-                          key=lambda r: r["wall_s"])
+                          key=lambda r: -r["rtol"])  # along the tolerance sweep
             ax.loglog([r["wall_s"] for r in rows], [r["tension_error"] for r in rows],
                       "o-", label=method, ms=4)
         ax.set_xlabel("wall time (s), median of 5")
