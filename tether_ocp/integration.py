@@ -22,6 +22,7 @@ are parameters of the integrator, so a compiled integrator serves any initial st
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 
 import casadi as ca
@@ -243,19 +244,13 @@ def _build_one_step(model: TetherModel, settings: IntegratorSettings, scales: ca
     rhs = _scaled_rhs(model, scales, y)
     check_supported(model, settings, rhs)
     limit = 100 * settings.max_num_steps
-    order = 8 if settings.method == "dop853" else taylor_order(settings.rtol)
     if settings.method == "dop853":
-        def build(jit):
-            return dop853_chunk(rhs, jit)
-
-        def wrap(chunk):
-            return dop853(chunk, rhs, limit)
+        order = 8
+        build, wrap = partial(dop853_chunk, rhs), partial(dop853, rhs=rhs, max_attempts=limit)
     else:
-        def build(jit):
-            return taylor_chunk(rhs, order, jit)
-
-        def wrap(chunk):
-            return taylor(chunk, order, limit)
+        order = taylor_order(settings.rtol)
+        build = partial(taylor_chunk, rhs, order)
+        wrap = partial(taylor, order=order, max_attempts=limit)
     # the key: the model, the method and its order, and the code that builds the loop
     code = "".join(Path(module.__file__).read_text() for module in (stepping, runge_kutta,
                                                                     taylor_module))
