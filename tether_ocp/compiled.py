@@ -23,7 +23,8 @@ import tempfile
 import threading
 import time
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -88,15 +89,10 @@ def cached(name: str, key_material: str, build: Callable[[dict], ca.Function]
                "jit_options": {"compiler": cc, "flags": list(COMPILER_FLAGS), "verbose": False}}
     path.parent.mkdir(parents=True, exist_ok=True)
     partial = path.with_suffix(f".{os.getpid()}.tmp")
-    with _LOCK, tempfile.TemporaryDirectory(prefix="tether_ocp_jit_") as scratch:
-        here = os.getcwd()
-        os.chdir(scratch)
-        try:
-            function = build(options)
-            function.save(str(partial))  # embeds the compiled library
-            del function  # CasADi removes its scratch files while they still exist
-        finally:
-            os.chdir(here)
+    with tempfile.TemporaryDirectory(prefix="tether_ocp_jit_") as scratch, _inside(scratch):
+        function = build(options)
+        function.save(str(partial))  # embeds the compiled library
+        del function  # CasADi removes its scratch files while they still exist
     partial.replace(path)  # atomic: a concurrent reader sees the whole file or none
     return _load(path), BuildInfo(True, False, time.perf_counter() - start)
 
@@ -107,10 +103,18 @@ def _load(path: Path) -> ca.Function:
     and not in the user's directory."""
     scratch = cache_dir() / "scratch"
     scratch.mkdir(parents=True, exist_ok=True)
+    with _inside(scratch):
+        return ca.Function.load(str(path))
+
+
+@contextmanager
+def _inside(directory) -> Iterator[None]:
+    """Run in ``directory`` (CasADi writes its compiler files into the working directory),
+    one thread at a time, and come back."""
     with _LOCK:
         here = os.getcwd()
-        os.chdir(scratch)
+        os.chdir(directory)
         try:
-            return ca.Function.load(str(path))
+            yield
         finally:
             os.chdir(here)
