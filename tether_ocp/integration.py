@@ -22,7 +22,7 @@ are parameters of the integrator, so a compiled integrator serves any initial st
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import partial
+from functools import lru_cache, partial
 from pathlib import Path
 
 import casadi as ca
@@ -34,7 +34,8 @@ from tether_ocp import runge_kutta, stepping
 from tether_ocp import taylor as taylor_module
 from tether_ocp.runge_kutta import dop853, dop853_chunk
 from tether_ocp.stepping import ChunkedIntegrator
-from tether_ocp.taylor import taylor, taylor_chunk, taylor_order, unsupported_operations
+from tether_ocp.taylor import (UnsupportedModelError, require_recurrences, taylor, taylor_chunk,
+                               taylor_order)
 
 INTEGRATORS = ("idas", "cvodes", "dop853", "taylor")
 ONE_STEP = ("dop853", "taylor")
@@ -45,8 +46,6 @@ class IntegrationError(RuntimeError):
     """SUNDIALS failed (too much work, step size underflow, ...)."""
 
 
-class UnsupportedModelError(ValueError):
-    """The chosen integrator cannot integrate this model (the message says why)."""
 
 
 @dataclass(frozen=True)
@@ -242,7 +241,6 @@ def _build_one_step(model: TetherModel, settings: IntegratorSettings, scales: ca
     its inputs, so one build serves every output grid and (dop853) every tolerance, (taylor)
     every tolerance of the same order."""
     rhs = _scaled_rhs(model, scales, y)
-    check_supported(model, settings, rhs)
     limit = 100 * settings.max_num_steps
     if settings.method == "dop853":
         order = 8
@@ -252,26 +250,26 @@ def _build_one_step(model: TetherModel, settings: IntegratorSettings, scales: ca
         build = partial(taylor_chunk, rhs, order)
         wrap = partial(taylor, order=order, max_attempts=limit)
     # the key: the model, the method and its order, and the code that builds the loop
-    code = "".join(Path(module.__file__).read_text() for module in (stepping, runge_kutta,
-                                                                    taylor_module))
-    key = "\n".join([settings.method, str(order), rhs.serialize(), code])
+    key = "\n".join([settings.method, str(order), rhs.serialize(), _one_step_code()])
     chunk, info = cached(f"tether_{settings.method}", key, build)
     return wrap(chunk), info
 
 
-def check_supported(model: TetherModel, settings: IntegratorSettings,
-                    rhs: ca.Function | None = None) -> None:
-    """Raise UnsupportedModelError if the integrator cannot integrate the model (taylor
-    needs a right-hand side with Taylor recurrences for all its operations)."""
-    if settings.method != "taylor":
-        return
-    if rhs is None:
-        rhs = _scaled_rhs(model, ca.SX.sym("scales", 14), ca.SX.sym("y", 12))
-    missing = unsupported_operations(rhs)
-    if missing:
-        raise UnsupportedModelError(
-            f"needs a smooth right-hand side; this model uses {', '.join(missing)} "
-            "(piecewise or special terms: atmosphere, shadow, ephemeris); use 'dop853'")
+def check_supported(model: TetherModel, settings: IntegratorSettings) -> None:
+    """Raise UnsupportedModelError (a ValueError saying why) if the integrator cannot
+    integrate the model: taylor needs a Taylor recurrence for every operation of the ODE.
+    Building a taylor integrator checks the same; this answers before any build."""
+    if settings.method == "taylor":
+        require_recurrences(ca.Function("ode", [model.t, model.x, model.params.symbol],
+                                        [model.ode_expr]))
+
+
+@lru_cache(maxsize=1)
+def _one_step_code() -> str:
+    """The source of the modules that build dop853's and taylor's compiled loops (read once:
+    a change to them must not load a stale compiled loop from the cache)."""
+    return "".join(Path(module.__file__).read_text() for module in (stepping, runge_kutta,
+                                                                    taylor_module))
 
 
 def _scaled_rhs(model: TetherModel, scales: ca.SX, y: ca.SX) -> ca.Function:

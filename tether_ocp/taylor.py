@@ -36,26 +36,34 @@ def taylor_order(rtol: float) -> int:
     return max(4, math.ceil(-math.log(rtol) / 2) + 1)
 
 
-def unsupported_operations(rhs: ca.Function) -> list[str]:
-    """The operations of ``rhs(t, y, p)`` on t- or y-dependent values that have no
-    Taylor recurrence here (empty if the model can be integrated)."""
-    return sorted({name for name, series, _, _ in _program(rhs)
-                   if series and name not in _SUPPORTED and name != "input"})
+class UnsupportedModelError(ValueError):
+    """The right-hand side uses operations without a Taylor recurrence here."""
+
+
+def require_recurrences(rhs: ca.Function) -> None:
+    """Raise UnsupportedModelError unless every operation of ``rhs(t, y, p)`` on t- or
+    y-dependent values has a Taylor recurrence here."""
+    _require(_program(rhs))
+
+
+def _require(program: list) -> None:
+    missing = sorted({name for name, series, _, _ in program
+                      if series and name not in _SUPPORTED and name != "input"})
+    if missing:
+        raise UnsupportedModelError(
+            f"needs a smooth right-hand side; this model uses {', '.join(missing)} "
+            "(piecewise or special terms: atmosphere, shadow, ephemeris); use 'dop853'")
 
 
 def taylor_coefficients(rhs: ca.Function, order: int) -> ca.Function:
     """(t, y, p) -> C (n, order + 1): the Taylor coefficients of the solution of
     y' = rhs(t, y, p) through y at t, C[:, k] = y^(k)(t) / k!."""
-    missing = unsupported_operations(rhs)
-    if missing:
-        raise ValueError("taylor: recurrences exist for "
-                         f"{', '.join(sorted(_SUPPORTED))}; the right-hand side also uses "
-                         f"{', '.join(missing)}")
     t, y, p = (ca.SX.sym(name, rhs.size1_in(i)) for i, name in enumerate("typ"))
     n = y.numel()
     Y = [[y[i]] for i in range(n)]  # the solution's coefficients, grown order by order
     # repeated subexpressions merged first: each product costs order^2 / 2 here
     program = _program(ca.Function("rhs", [t, y, p], [ca.cse(rhs(t, y, p))]))
+    _require(program)
     value: list = [None] * len(program)  # a number/SX (constant in time) or a coefficient list
     pairs: dict[int, tuple[list, list]] = {}  # sin and cos of one argument, computed together
     outputs: list = [None] * n
