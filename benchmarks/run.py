@@ -105,14 +105,14 @@ def _scipy(scenario, method: str, rtol: float, runs: int, grid, warm_up: bool = 
 
 def _solution(scenario, method: str, rtol: float, grid) -> dict:
     """Tension and satellite positions of one run (for references and cross-checks)."""
-    if method.startswith("heyoka"):
-        import heyoka_model
+    if method.startswith(("heyoka", "scipy-")):
+        if method.startswith("heyoka"):
+            import heyoka_model
 
-        out = heyoka_model.propagate(scenario, grid, rtol, long_double=method.endswith("longdouble"))
-        r1, r2 = _satellites(out["y"], scenario.satellites.m1_kg, scenario.satellites.m2_kg)
-        return {"tension": out["tension"], "r1": r1, "r2": r2}
-    if method.startswith("scipy-"):
-        run = _scipy(scenario, method.removeprefix("scipy-"), rtol, 1, grid, warm_up=False)
+            run = heyoka_model.propagate(scenario, grid, rtol,
+                                         long_double=method.endswith("longdouble"))
+        else:
+            run = _scipy(scenario, method.removeprefix("scipy-"), rtol, 1, grid, warm_up=False)
         r1, r2 = _satellites(run["y"], scenario.satellites.m1_kg, scenario.satellites.m2_kg)
         return {"tension": run["tension"], "r1": r1, "r2": r2}
     trajectory = _ours(scenario, method, rtol, 1)["trajectory"]
@@ -124,15 +124,23 @@ def _satellites(y, m1, m2):
     return y[:, 0:3] - mu * y[:, 6:9], y[:, 0:3] + (1 - mu) * y[:, 6:9]
 
 
-def _peak_memory_fig07_1s() -> dict:
+def _fig07_in_fresh_process(propagation: dict, report: str, cache: str | None = None) -> list[str]:
+    """Simulate fig07 with the given [propagation] changes in a new Python process and return
+    the words that ``report`` (an expression of the trajectory t) prints; ``cache``: the
+    compiled-code cache directory to use."""
     code = ("import resource, tether_ocp; from pathlib import Path; "
             f"s = tether_ocp.load_scenario(Path({str(SCENARIOS)!r}) / 'fig07_perturbed_baseline.toml')"
-            ".updated({'propagation': {'output_step_s': 1.0}}); t = tether_ocp.simulate(s); "
-            "print(len(t.t_s), resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)")
+            f".updated({{'propagation': {propagation!r}}}); t = tether_ocp.simulate(s); "
+            f"print({report})")
+    env = {**os.environ, **({"TETHER_OCP_CACHE": cache} if cache else {})}
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          check=True, env=env).stdout.split()
+
+
+def _peak_memory_fig07_1s() -> dict:
+    report = "len(t.t_s), resource.getrusage(resource.RUSAGE_SELF).ru_maxrss"
     for _ in range(2):  # the first run may compile; measure the warm one
-        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                             check=True)
-    outputs, kib = out.stdout.split()
+        outputs, kib = _fig07_in_fresh_process({"output_step_s": 1.0}, report)
     return {"outputs": int(outputs), "peak_rss_MiB": int(kib) / 1024}
 
 
@@ -142,15 +150,11 @@ def _cold_builds_fig07() -> dict:
     out = {}
     with tempfile.TemporaryDirectory() as cache:
         for integrator in ("idas", "dop853"):
-            code = ("import tether_ocp; from pathlib import Path; "
-                    f"s = tether_ocp.load_scenario(Path({str(SCENARIOS)!r}) / 'fig07_perturbed_baseline.toml')"
-                    f".updated({{'propagation': {{'integrator': {integrator!r}}}}}); "
-                    "t = tether_ocp.simulate(s); print(t.build_s, t.summary()['cache_hit'])")
-            env = {**os.environ, "TETHER_OCP_CACHE": cache}
-            runs = [subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                                   check=True, env=env).stdout.split() for _ in range(2)]
-            out[integrator] = {"cold_build_s": float(runs[0][0]), "cold_cache_hit": runs[0][1],
-                               "warm_build_s": float(runs[1][0]), "warm_cache_hit": runs[1][1]}
+            cold, warm = (_fig07_in_fresh_process({"integrator": integrator},
+                                                  "t.build_s, t.summary()['cache_hit']", cache)
+                          for _ in range(2))
+            out[integrator] = {"cold_build_s": float(cold[0]), "cold_cache_hit": cold[1],
+                               "warm_build_s": float(warm[0]), "warm_cache_hit": warm[1]}
             print(f"fig07 {integrator}: cold build {out[integrator]['cold_build_s']:.1f} s, warm "
                   f"{out[integrator]['warm_build_s']:.2f} s", flush=True)
     return out
