@@ -19,9 +19,29 @@ from tether_ocp.runge_kutta import Tableau, dop853, dop853_chunk
 from test_physics import SCENARIO_DIR, reference_for, scenario, tension_error
 
 
-def _oscillator(omega: float = 1.3):
+OMEGA = 1.3  # rad/s
+
+
+def oscillator_rhs() -> ca.Function:
+    """y'' = -w^2 y as rhs(t, (y, y'), w)."""
     t, y, p = ca.SX.sym("t"), ca.SX.sym("y", 2), ca.SX.sym("p", 1)
-    rhs = ca.Function("rhs", [t, y, p], [ca.vertcat(y[1], -p[0] ** 2 * y[0])])
+    return ca.Function("rhs", [t, y, p], [ca.vertcat(y[1], -p[0] ** 2 * y[0])])
+
+
+def oscillator_error(integrator, rtol: float) -> float:
+    """Max error against (cos w t, -w sin w t) over 12 periods, outputs every 0.37 s
+    (between the steps: the dense output)."""
+    span, dt = 60.0, 0.37
+    outputs = int(span / dt)
+    times = dt * np.arange(1, outputs + 1)
+    times[-1] = span
+    y = integrator(np.array([1.0, 0.0]), np.array([OMEGA]), rtol, 0.0, dt, outputs, span)
+    exact = np.column_stack([np.cos(OMEGA * times), -OMEGA * np.sin(OMEGA * times)])
+    return float(np.max(np.abs(y - exact)))
+
+
+def _oscillator():
+    rhs = oscillator_rhs()
     return dop853(dop853_chunk(rhs, {}), rhs, 10**6)
 
 
@@ -35,16 +55,10 @@ def test_tableau_is_consistent():
 
 
 def test_oscillator_against_the_closed_form():
-    omega, span, dt = 1.3, 60.0, 0.37  # 12 periods, outputs between the ~0.5-3 s steps
-    integrator = _oscillator()
-    outputs = int(span / dt)
-    times = dt * np.arange(1, outputs + 1)
-    times[-1] = span
+    integrator = _oscillator()  # steps of ~0.5-3 s
     errors, steps = {}, {}
     for rtol in (1e-8, 1e-10, 1e-12):
-        y = integrator(np.array([1.0, 0.0]), np.array([omega]), rtol, 0.0, dt, outputs, span)
-        exact = np.column_stack([np.cos(omega * times), -omega * np.sin(omega * times)])
-        errors[rtol] = float(np.max(np.abs(y - exact)))
+        errors[rtol] = oscillator_error(integrator, rtol)
         steps[rtol] = integrator.stats()["nsteps"]
     print(f"\noscillator, 12 periods: max error {errors}, steps {steps}")
     assert errors[1e-12] <= 1e-10

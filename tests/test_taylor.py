@@ -14,6 +14,7 @@ import tether_ocp
 from tether_ocp.taylor import taylor, taylor_chunk, taylor_coefficients, taylor_order
 
 from test_physics import reference_for, scenario, tension_error
+from test_runge_kutta import oscillator_error, oscillator_rhs
 
 
 def _derivatives(f, t, y, p, order):
@@ -52,19 +53,11 @@ def test_order_follows_jorba_and_zou():
 
 def test_oscillator_against_the_closed_form():
     """y'' = -w^2 y over 12 periods, outputs between the steps (the dense output)."""
-    t, y, p = ca.SX.sym("t"), ca.SX.sym("y", 2), ca.SX.sym("p", 1)
-    rhs = ca.Function("rhs", [t, y, p], [ca.vertcat(y[1], -p[0] ** 2 * y[0])])
-    omega, span, dt = 1.3, 60.0, 0.37
-    outputs = int(span / dt)
-    times = dt * np.arange(1, outputs + 1)
-    times[-1] = span
-    exact = np.column_stack([np.cos(omega * times), -omega * np.sin(omega * times)])
+    rhs = oscillator_rhs()
     errors = {}
     for rtol in (1e-10, 1e-14):
         order = taylor_order(rtol)
-        integrator = taylor(taylor_chunk(rhs, order, {}), order, 10**6)
-        states = integrator(np.array([1.0, 0.0]), np.array([omega]), rtol, 0.0, dt, outputs, span)
-        errors[rtol] = float(np.max(np.abs(states - exact)))
+        errors[rtol] = oscillator_error(taylor(taylor_chunk(rhs, order, {}), order, 10**6), rtol)
     print(f"\noscillator, 12 periods: max error {errors}")
     assert errors[1e-10] <= 1e-8 and errors[1e-14] <= 1e-12
 
