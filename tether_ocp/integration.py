@@ -217,9 +217,11 @@ def _build(model: TetherModel, settings: IntegratorSettings, scaling: Scaling,
     new = ca.vertcat(t_of, s * y, tension_unit * zeta)
     opts = {"reltol": settings.rtol, "max_num_steps": settings.max_num_steps}
     if settings.method == "idas":
-        dae = {"x": y, "z": zeta, "p": p_all, "t": tau,
-               "ode": dt_dtau * ca.substitute(model.xdot, old, new) / s,
-               "alg": ca.substitute(model.alg, old, new) * settings.rtol / constraint_scale}
+        # one substitution for both: the accelerations they share stay shared (two
+        # substitutions would copy them, doubling the residual and its Jacobian)
+        xdot, alg = ca.substitute([model.xdot, model.alg], [old], [new])
+        dae = {"x": y, "z": zeta, "p": p_all, "t": tau, "ode": dt_dtau * xdot / s,
+               "alg": alg * settings.rtol / constraint_scale}
         opts.update({"abstol": settings.rtol, "suppress_algebraic": True, "calc_ic": True})
     else:
         dae = {"x": y, "p": p_all, "t": tau,
