@@ -5,11 +5,15 @@ by automatic differentiation in Taylor mode: every operation of the CasADi expre
 of f, walked instruction by instruction, is replaced by the recurrence of its Taylor
 coefficients (Griewank & Walther, *Evaluating Derivatives*, 2nd ed., 2008, ch. 13),
 and y_[k+1] = f(y)_[k] / (k + 1) for k = 0..p-1. The step follows Jorba & Zou
-(*Experimental Mathematics* 14, 2005) as heyoka does: h = rho eps^(1/p) exp(-0.7/(p-1)),
-with the radius of convergence estimated from the last two coefficients,
+(*Experimental Mathematics* 14, 2005): h = rho eps^(1/p) exp(-0.7/(p-1)), with the radius
+of convergence estimated from the last two coefficients,
 rho = min over j = p-1, p of (A / |y_[j]|_inf)^(1/j), A = max(|y|_inf, 1), eps = rtol and
-the order p = ceil(-ln(eps) / 2) + 1. Steps are never rejected; the polynomial is the
-dense output. The step loop is compiled whole (:mod:`tether_ocp.stepping`).
+the order p = ceil(-ln(eps) / 2) + 1. Jorba & Zou put 1/e^2 where eps^(1/p) stands, which
+fixes the step per order; eps^(1/p) makes every rtol of one order its own (one compiled
+loop serves them all) and puts the truncation error near rtol, up to ~30x above theirs at
+the same rtol (fig05, rtol 1e-15: 600 steps here, 729 for heyoka at tol 1e-15). Steps are
+never rejected; the polynomial is the dense output. The step loop is compiled whole
+(:mod:`tether_ocp.stepping`).
 
 Recurrences exist here for +, -, *, /, sqrt, squares, constant powers, exp, sin and
 cos, which cover point-mass gravity and a constant or smooth tether length. A model
