@@ -98,3 +98,23 @@ def test_no_compiler_files_left_in_the_working_directory(compiling, tmp_path_fac
     assert not built.build_info.cache_hit and loaded.build_info.cache_hit
     assert list(work.iterdir()) == []
     assert any((compiling / "scratch").glob("jit_tmp*"))  # where they are instead
+
+
+def test_the_integrated_residual_costs_what_the_model_costs():
+    """IDAS compiles the residual and its Jacobian: scaling the variables must add only the
+    scaling, not copy the accelerations that the ODE and the constraint share (copies
+    doubled both, and the fig07 build time, before they were substituted together)."""
+    import casadi as ca
+
+    from tether_ocp.integration import GridIntegrator, IntegratorSettings, Scaling
+
+    scenario = tether_ocp.load_scenario(
+        Path(__file__).parents[1] / "scenarios" / "fig07_perturbed_baseline.toml")
+    model, p, x0 = tether_ocp.simulation.prepare(scenario)
+    integrator = GridIntegrator(model, IntegratorSettings("idas"), np.array([0.0, 10.0]),
+                                Scaling.at_initial_state(model, x0, p))
+    residual = integrator._integrator.get_function("daeF").n_instructions()
+    unscaled = ca.Function("dae", [model.t, model.x, model.z, model.params.symbol],
+                           [model.xdot, model.alg]).n_instructions()
+    print(f"fig07 residual: {residual} instructions, the model's own {unscaled}")
+    assert residual <= unscaled + 100  # 12 scalings in, 12 out, the constraint's scale
