@@ -55,7 +55,7 @@ CASES = {  # scenario, overrides, reference (method, rtol), cross-checks, peer t
 OURS = {"idas": ("idas", "adams"), "cvodes-adams": ("cvodes", "adams"),
         "cvodes-bdf": ("cvodes", "bdf"), "dop853": ("dop853", "adams"),
         "taylor": ("taylor", "adams")}
-TIGHTER = {"dop853": [1e-14, 1e-15], "taylor": [1e-14, 1e-15, 1e-16]}  # beyond SUNDIALS' range
+TIGHTER = {"dop853": [1e-14, 1e-15], "taylor": [1e-14, 1e-15, 1e-16, 1e-17, 1e-18]}  # beyond SUNDIALS' range
 
 
 def _scenario(case: str):
