@@ -160,6 +160,25 @@ def _cold_builds_fig07() -> dict:
     return out
 
 
+def _warm_start_fig07() -> dict:
+    """``tether-ocp run`` on fig07 in a fresh process with a warm cache: the process's wall
+    time (s), the integration's (``wall_s`` of the summary) and the rest, which is the start
+    (imports, scenario, model, cache load) and the post-processing of the outputs."""
+    command = [sys.executable, "-c", "import sys; from tether_ocp.cli import main; sys.exit(main())",
+               "run", str(SCENARIOS / "fig07_perturbed_baseline.toml"), "--summary"]
+    for _ in range(2):  # the first run may compile; measure the warm one
+        start = time.perf_counter()
+        summary = json.loads(subprocess.run(command, capture_output=True, text=True,
+                                            check=True).stdout)
+        total = time.perf_counter() - start
+    out = {"process_s": total, "integration_s": summary["wall_s"],
+           "overhead_s": total - summary["wall_s"], "build_s": summary["build_s"],
+           "cache_hit": summary["cache_hit"]}
+    print(f"fig07 warm `tether-ocp run`: {total:.2f} s, of which integration "
+          f"{summary['wall_s']:.2f} s", flush=True)
+    return out
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer tolerances and runs")
@@ -226,6 +245,7 @@ def main(argv=None) -> int:
     if "fig07_perturbed_12h" in args.cases:
         results["peak_memory_fig07_12h_1s_output"] = _peak_memory_fig07_1s()
         results["builds_fig07"] = _cold_builds_fig07()
+        results["warm_start_fig07"] = _warm_start_fig07()
     for data in results["cases"].values():  # cases kept from earlier runs: same definition
         data["ratios"] = _ratios(data["rows"])
     (args.out / "work_precision.json").write_text(json.dumps(results, indent=1))
