@@ -4,15 +4,13 @@ The Taylor coefficients of the solution through (t, y) follow from the right-han
 by automatic differentiation in Taylor mode: every operation of the CasADi expression
 of f, walked instruction by instruction, is replaced by the recurrence of its Taylor
 coefficients (Griewank & Walther, *Evaluating Derivatives*, 2nd ed., 2008, ch. 13),
-and y_[k+1] = f(y)_[k] / (k + 1) for k = 0..p-1. The step follows Jorba & Zou
-(*Experimental Mathematics* 14, 2005): h = rho eps^(1/p) exp(-0.7/(p-1)), with the radius
-of convergence estimated from the last two coefficients,
-rho = min over j = p-1, p of (A / |y_[j]|_inf)^(1/j), A = max(|y|_inf, 1), eps = rtol and
-the order p = ceil(-ln(eps) / 2) + 1. Jorba & Zou put 1/e^2 where eps^(1/p) stands, which
-fixes the step per order; eps^(1/p) makes every rtol of one order its own (one compiled
-loop serves them all) and puts the truncation error near rtol, up to ~30x above theirs at
-the same rtol (fig05, rtol 1e-15: 600 steps here, 729 for heyoka at tol 1e-15). Steps are
-never rejected; the polynomial is the dense output. The step loop is compiled whole
+and y_[k+1] = f(y)_[k] / (k + 1) for k = 0..p-1. The order and the step follow Jorba &
+Zou (*Experimental Mathematics* 14, 2005) as heyoka does: p = ceil(-ln(rtol) / 2) + 1 and
+h = rho / e^2 exp(-0.7 / (p - 1)), with the radius of convergence estimated from the last
+two coefficients, rho = min over j = p-1, p of (A / |y_[j]|_inf)^(1/j), A = max(|y|_inf, 1).
+The truncation error per step is then ~A e^(-2p), 7 to 55 times below rtol; rtol acts
+through the order only (on fig05 at rtol 1e-15 both take 729 steps). Steps are never
+rejected; the polynomial is the dense output. The step loop is compiled whole
 (:mod:`tether_ocp.stepping`).
 
 Recurrences exist here for +, -, *, /, sqrt, squares, constant powers, exp, sin and
@@ -202,12 +200,12 @@ def taylor_chunk(rhs: ca.Function, order: int, jit_options: dict) -> ca.Function
     c = ca.SX.sym("c", HEAD + n)
     q = ca.SX.sym("q", 4 + rhs.size1_in(2))
     t, steps, y = c[0], c[2], c[HEAD:]
-    t_end, rtol, p = q[2], q[3], q[4:]
+    t_end, p = q[2], q[4:]  # q[3], rtol, has chosen the order
     C = coefficients(t, y, p)
     scale = ca.fmax(ca.mmax(ca.fabs(y)), 1)
     rho = ca.fmin(ca.power(scale / ca.mmax(ca.fabs(C[:, order - 1])), 1.0 / (order - 1)),
                   ca.power(scale / ca.mmax(ca.fabs(C[:, order])), 1.0 / order))
-    h = rho * ca.power(rtol, 1.0 / order) * math.exp(-0.7 / (order - 1))
+    h = rho * math.exp(-2.0 - 0.7 / (order - 1))
     clipped = h >= t_end - t
     step = ca.if_else(clipped, t_end - t, h)
     y_new = C[:, order]
