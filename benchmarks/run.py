@@ -138,10 +138,15 @@ def _fig07_in_fresh_process(propagation: dict, report: str, cache: str | None = 
 
 
 def _peak_memory_fig07_1s() -> dict:
-    report = "len(t.t_s), resource.getrusage(resource.RUSAGE_SELF).ru_maxrss"
-    for _ in range(2):  # the first run may compile; measure the warm one
-        outputs, kib = _fig07_in_fresh_process({"output_step_s": 1.0}, report)
-    return {"outputs": int(outputs), "peak_rss_MiB": int(kib) / 1024}
+    """Peak resident memory of a warm (cache hit) fig07 run with 1 s outputs, MiB."""
+    report = "len(t.t_s), resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, t.summary()['cache_hit']"
+    for _ in range(3):  # the first run may compile; measure a warm one
+        outputs, kib, hit = _fig07_in_fresh_process({"output_step_s": 1.0}, report)
+        if hit == "True":
+            break
+    else:
+        raise RuntimeError("fig07 with 1 s outputs never loaded from the compiled-code cache")
+    return {"outputs": int(outputs), "peak_rss_MiB": int(kib) / 1024, "cache_hit": True}
 
 
 def _cold_builds_fig07() -> dict:
