@@ -22,7 +22,6 @@ import argparse
 import json
 import os
 import platform
-import resource
 import statistics
 import subprocess
 import sys
@@ -128,7 +127,7 @@ def _fig07_in_fresh_process(propagation: dict, report: str, cache: str | None = 
     """Simulate fig07 with the given [propagation] changes in a new Python process and return
     the words that ``report`` (an expression of the trajectory t) prints; ``cache``: the
     compiled-code cache directory to use."""
-    code = ("import resource, tether_ocp; from pathlib import Path; "
+    code = ("import tether_ocp; from pathlib import Path; "
             f"s = tether_ocp.load_scenario(Path({str(SCENARIOS)!r}) / 'fig07_perturbed_baseline.toml')"
             f".updated({{'propagation': {propagation!r}}}); t = tether_ocp.simulate(s); "
             f"print({report})")
@@ -138,8 +137,13 @@ def _fig07_in_fresh_process(propagation: dict, report: str, cache: str | None = 
 
 
 def _peak_memory_fig07_1s() -> dict:
-    """Peak resident memory of a warm (cache hit) fig07 run with 1 s outputs, MiB."""
-    report = "len(t.t_s), resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, t.summary()['cache_hit']"
+    """Peak resident memory of a warm (cache hit) fig07 run with 1 s outputs, MiB.
+
+    Read from the process's own VmHWM: ``ru_maxrss`` would report this (large) benchmark
+    process instead, since Linux carries the high-water mark of the image that called exec
+    into the child (measured: 502 MiB for a 184 MiB run)."""
+    report = ("len(t.t_s), next(line.split()[1] for line in open('/proc/self/status') "
+              "if line.startswith('VmHWM')), t.summary()['cache_hit']")
     for _ in range(3):  # the first run may compile; measure a warm one
         outputs, kib, hit = _fig07_in_fresh_process({"output_step_s": 1.0}, report)
         if hit == "True":
