@@ -36,6 +36,16 @@ def test_second_run_loads_the_compiled_model_from_the_cache(compiling):
     np.testing.assert_array_equal(first.tension_N, second.tension_N)
 
 
+def test_a_process_loads_each_compiled_model_once(compiling):
+    first = tether_ocp.simulate(SCENARIO)
+    for file in compiling.glob("tether_idas-*.casadi"):
+        file.unlink()
+    again = tether_ocp.simulate(SCENARIO)  # served from memory: nothing read, nothing rebuilt
+    assert again.summary()["cache_hit"] is True
+    assert not list(compiling.glob("tether_idas-*.casadi"))
+    np.testing.assert_array_equal(first.tension_N, again.tension_N)
+
+
 def test_compiled_and_interpreted_give_the_same_trajectory(compiling, monkeypatch):
     fast = tether_ocp.simulate(SCENARIO)
     monkeypatch.setenv("TETHER_OCP_COMPILE", "0")

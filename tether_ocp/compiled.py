@@ -23,6 +23,7 @@ import tempfile
 import threading
 import time
 import warnings
+from collections import OrderedDict
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -33,6 +34,8 @@ import casadi as ca
 COMPILER_FLAGS = ("-O2",)
 _LOCK = threading.Lock()  # jit writes its sources into the working directory
 _warned = False
+_LOADED: OrderedDict[Path, ca.Function] = OrderedDict()  # in this process, by cache file
+_LOADED_MAX = 16
 
 
 @dataclass(frozen=True)
@@ -80,6 +83,9 @@ def cached(name: str, key_material: str, build: Callable[[dict], ca.Function]
     digest = hashlib.sha256("\n".join(
         [key_material, ca.__version__, cc, *COMPILER_FLAGS]).encode()).hexdigest()[:20]
     path = cache_dir() / f"{name}-{digest}.casadi"
+    if path in _LOADED:  # the key determines the Function: reuse it (even if the file is gone)
+        _LOADED.move_to_end(path)
+        return _LOADED[path], BuildInfo(True, True, time.perf_counter() - start)
     if path.exists():
         try:
             return _load(path), BuildInfo(True, True, time.perf_counter() - start)
@@ -98,13 +104,18 @@ def cached(name: str, key_material: str, build: Callable[[dict], ca.Function]
 
 
 def _load(path: Path) -> ca.Function:
-    """Function.load from the cache's scratch directory: a loaded Function keeps a
+    """Function.load from the cache's scratch directory (a loaded Function keeps a
     ``jit_tmp*.c`` file in the working directory while it lives, which belongs there
-    and not in the user's directory."""
+    and not in the user's directory), kept for the next call in this process: a load
+    costs 0.07 s for the fig07 IDAS integrator, as much as its 12 h run."""
     scratch = cache_dir() / "scratch"
     scratch.mkdir(parents=True, exist_ok=True)
     with _inside(scratch):
-        return ca.Function.load(str(path))
+        function = ca.Function.load(str(path))
+    _LOADED[path] = function
+    if len(_LOADED) > _LOADED_MAX:
+        _LOADED.popitem(last=False)
+    return function
 
 
 @contextmanager
