@@ -199,6 +199,7 @@ def simulate(
         if on_slack == "stop":
             times = np.append(grid[: crossing + 1], slack_t)
             states = np.vstack([states[: crossing + 1], slack_x])
+            tension = np.append(tension[: crossing + 1], float(model.tension(slack_t, slack_x, p)))
             if corrections is not None:
                 corrections = {key: value[: crossing + 1] for key, value in corrections.items()}
     return Trajectory.from_states(
@@ -206,7 +207,7 @@ def simulate(
         stopped_at_slack=slack_t is not None and on_slack == "stop",
         steps=steps, wall_s=wall_s,
         build_s=build_s + sum(b.build_s for b in builds[built_before_run:]),
-        corrections=corrections, cache_hit=_cache_hit(builds),
+        corrections=corrections, cache_hit=_cache_hit(builds), tension_N=tension,
     )
 
 

@@ -85,14 +85,17 @@ class Trajectory:
                     stopped_at_slack: bool, steps: int, wall_s: float,
                     build_s: float,
                     corrections: dict[str, np.ndarray] | None = None,
-                    cache_hit: bool | None = None) -> "Trajectory":
-        """Evaluate every output quantity of the model's states (n, 12) at times t_s."""
+                    cache_hit: bool | None = None,
+                    tension_N: np.ndarray | None = None) -> "Trajectory":
+        """Evaluate every output quantity of the model's states (n, 12) at times t_s;
+        ``tension_N`` (n,), N, if the caller has it already (the most costly of them)."""
         n = len(t_s)
         xs = states.T
         sats = np.asarray(model.to_satellites.map(n)(xs, p)).T
         rel = np.asarray(model.to_relative.map(n)(xs, p)).T
         r_cm, v_cm, d, d_dot = rel[:, 0:3], rel[:, 3:6], rel[:, 6:9], rel[:, 9:12]
-        tension = np.asarray(model.tension.map(n)(t_s, xs, p)).ravel()
+        tension = (np.asarray(model.tension.map(n)(t_s, xs, p)).ravel() if tension_N is None
+                   else np.asarray(tension_N, dtype=float))
         length = np.asarray(model.length.map(n)(t_s, p)[0]).ravel()
         length_error, rate_error = (np.asarray(e).ravel()
                                     for e in model.constraint_errors.map(n)(t_s, xs, p))
