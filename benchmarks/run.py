@@ -27,6 +27,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -194,6 +195,8 @@ def main(argv=None) -> int:
     parser.add_argument("--out", type=Path, default=HERE / "results")
     parser.add_argument("--cases", nargs="*", default=list(CASES), choices=list(CASES))
     args = parser.parse_args(argv)
+    # the loose tolerances are the point of a work-precision sweep; their errors are measured
+    warnings.filterwarnings("ignore", category=tether_ocp.InaccurateRunWarning)
     runs = 5
     rtols = [1e-8, 1e-10, 1e-12] if args.quick else [1e-6, 1e-8, 1e-10, 1e-11, 1e-12, 1e-13]
     args.out.mkdir(parents=True, exist_ok=True)

@@ -11,12 +11,13 @@ Quick use::
 from tether_ocp.integration import IntegrationError
 from tether_ocp.model import TetherModel
 from tether_ocp.scenario import Scenario, ScenarioError, load_scenario, scenario_from_dict
-from tether_ocp.simulation import (SlackTetherError, build_model, initial_state, prepare,
-                                   simulate)
+from tether_ocp.simulation import (InaccurateRunWarning, SlackTetherError, build_model,
+                                   initial_state, prepare, simulate)
 from tether_ocp.trajectory import COLUMNS, Trajectory
 
 __all__ = [
     "COLUMNS",
+    "InaccurateRunWarning",
     "IntegrationError",
     "Scenario",
     "ScenarioError",

@@ -5,7 +5,7 @@ propagates a scenario; ``tether-ocp correction SCENARIO [--metric paper|mass]
 [--plot PATH.png] [--summary]`` runs it without and with state correction and
 plots the tether length and its error for both (the paper's Fig. 10).
 
-Progress and messages go to stderr; ``--summary`` prints exactly one JSON object
+Progress, messages and warnings (``tether-ocp: warning: ...``) go to stderr; ``--summary`` prints exactly one JSON object
 on stdout. Exit status: 0 done, 1 bad input or failed integration, 3 the tether
 went slack and the run stopped there (the trajectory up to that instant is still
 written).
@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -65,10 +66,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     if args.plot is not None and args.plot.suffix != ".png":
         return _fail(f"--plot {args.plot}: must end in .png")
-    try:
-        return {"run": _run, "correction": _correction}[args.command](args)
-    except _USER_ERRORS as err:
-        return _fail(str(err))
+    with warnings.catch_warnings():
+        warnings.showwarning = _warn  # one line each, without the source location
+        try:
+            return {"run": _run, "correction": _correction}[args.command](args)
+        except _USER_ERRORS as err:
+            return _fail(str(err))
 
 
 def _load(args: argparse.Namespace):
@@ -124,6 +127,10 @@ def _correction(args: argparse.Namespace) -> int:
     if args.summary:
         print(json.dumps({label: trajectory.summary() for label, trajectory in runs.items()}))
     return EXIT_OK
+
+
+def _warn(message, category, filename, lineno, file=None, line=None) -> None:
+    print(f"tether-ocp: warning: {message}", file=sys.stderr)
 
 
 def _fail(message: str) -> int:

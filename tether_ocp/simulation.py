@@ -9,6 +9,7 @@ integrations from the earlier output, to ``SLACK_TIME_TOL_S``.
 from __future__ import annotations
 
 import time
+import warnings
 from collections.abc import Callable
 
 import casadi as ca
@@ -39,6 +40,10 @@ SLACK_TIME_TOL_S = 1e-5
 
 class SlackTetherError(ValueError):
     """The tether is slack (tension <= 0) at the initial state: nothing to propagate."""
+
+
+class InaccurateRunWarning(UserWarning):
+    """The integration kept the tether length too loosely for its numbers to be trusted."""
 
 
 def build_model(scenario: Scenario) -> TetherModel:
@@ -140,6 +145,12 @@ def simulate(
     ------
     SlackTetherError : the initial state already has tension <= 0.
     tether_ocp.integration.IntegrationError : SUNDIALS failed.
+
+    Warns
+    -----
+    InaccurateRunWarning : the length drifted by more than
+        :data:`tether_ocp.trajectory.LENGTH_DRIFT_LIMIT` of L (also in the summary's
+        ``accuracy_warning``).
     """
     say = progress or (lambda message: None)
     prop = scenario.propagation
@@ -202,13 +213,17 @@ def simulate(
             tension = np.append(tension[: crossing + 1], float(model.tension(slack_t, slack_x, p)))
             if corrections is not None:
                 corrections = {key: value[: crossing + 1] for key, value in corrections.items()}
-    return Trajectory.from_states(
+    trajectory = Trajectory.from_states(
         model, p, times, states, scenario=scenario, slack_t_s=slack_t,
         stopped_at_slack=slack_t is not None and on_slack == "stop",
         steps=steps, wall_s=wall_s,
         build_s=build_s + sum(b.build_s for b in builds[built_before_run:]),
         corrections=corrections, cache_hit=_cache_hit(builds), tension_N=tension,
     )
+    warning = trajectory.accuracy_warning()
+    if warning is not None:
+        warnings.warn(f"{scenario.source}: {warning}", InaccurateRunWarning, stacklevel=2)
+    return trajectory
 
 
 def _cache_hit(builds: list[BuildInfo]) -> bool | None:

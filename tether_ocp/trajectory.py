@@ -25,6 +25,11 @@ COLUMNS = (
 EXTRA_COLUMNS = ("length_error_m", "rate_error_m_s")
 """Further columns: |d| - L(t) (m) and d.d'/L - L' (m/s)."""
 
+LENGTH_DRIFT_LIMIT = 1e-4
+"""Largest drift of the tether length from L(t), as a fraction of L, before a run's tension
+and libration are flagged as unreliable (1 mm on a 10 m tether; the default rtol keeps it
+at 1e-11-1e-8, rtol 1e-3 lets it reach 0.2-0.8 and fakes a slack tether)."""
+
 UNITS = {
     "t_s": "s", "tension_N": "N", "length_m": "m", "alpha_deg": "degree",
     "beta_deg": "degree", "length_error_m": "m", "rate_error_m_s": "m s-1",
@@ -187,6 +192,7 @@ class Trajectory:
             "beta_max_deg": float(self.beta_deg.max()),
             "length_error_max_m": float(np.max(np.abs(self.length_error_m))),
             "constraint_rate_error_max_m_s": float(np.max(np.abs(self.rate_error_m_s))),
+            "accuracy_warning": self.accuracy_warning(),
             "energy_rel_drift": energy_drift,
             "angular_momentum_rel_drift": momentum_drift,
             "slack_t_s": None if self.slack_t_s is None else float(self.slack_t_s),
@@ -197,6 +203,25 @@ class Trajectory:
             "build_s": self.build_s,
             **{k: v for k, v in self.info.items() if k != "scenario"},
         }
+
+    def length_drift(self) -> float:
+        """Largest | |d| - L(t) | / L(t) the integration made, before any correction (-)."""
+        error = (self.length_error_m if self.corrections is None
+                 else self.corrections["length_error_before_m"])
+        return float(np.max(np.abs(error) / self.length_m[: len(error)]))
+
+    def accuracy_warning(self) -> str | None:
+        """Why the run's numbers cannot be trusted, or None: the length drifted by more
+        than :data:`LENGTH_DRIFT_LIMIT` of L."""
+        drift = self.length_drift()
+        if drift <= LENGTH_DRIFT_LIMIT:
+            return None
+        return (f"the tether length drifted from L(t) by up to {drift:.1e} of L (limit "
+                f"{LENGTH_DRIFT_LIMIT:g}) with {self.info.get('integrator')} rtol "
+                f"{self.info.get('rtol'):g}: the tension and libration are not reliable"
+                + ("" if self.slack_t_s is None else
+                   f", nor the slack tether at t = {self.slack_t_s:.3f} s")
+                + "; tighten [propagation] rtol (default 3e-13)")
 
     def _correction_summary(self) -> dict[str, Any]:
         names = {"correction_newton_iters_max": "newton_iterations",
