@@ -5,8 +5,8 @@ propagates a scenario; ``tether-ocp correction SCENARIO [--metric paper|mass]
 [--plot PATH.png] [--summary]`` runs it without and with state correction and
 plots the tether length and its error for both (the paper's Fig. 10).
 
-Progress, messages and warnings (``tether-ocp: warning: ...``) go to stderr; ``--summary`` prints exactly one JSON object
-on stdout. Exit status: 0 done, 1 bad input or failed integration, 3 the tether
+Progress, messages and warnings (``tether-ocp: warning: ...``) go to stderr;
+``--summary`` prints exactly one JSON object on stdout. Exit status: 0 done, 1 bad input or failed integration, 3 the tether
 went slack and the run stopped there (the trajectory up to that instant is still
 written).
 """
