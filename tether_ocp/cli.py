@@ -6,9 +6,9 @@ propagates a scenario; ``tether-ocp correction SCENARIO [--metric paper|mass]
 plots the tether length and its error for both (the paper's Fig. 10).
 
 Progress, messages and warnings (``tether-ocp: warning: ...``) go to stderr;
-``--summary`` prints exactly one JSON object on stdout. Exit status: 0 done, 1 bad input or failed integration, 3 the tether
-went slack and the run stopped there (the trajectory up to that instant is still
-written).
+``--summary`` prints exactly one JSON object on stdout. Exit status: 0 done, 1 bad
+input or failed integration, 3 the tether went slack and the run stopped there (the
+trajectory up to that instant is still written).
 """
 
 from __future__ import annotations
