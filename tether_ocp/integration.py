@@ -40,6 +40,8 @@ from tether_ocp.taylor import (UnsupportedModelError, require_recurrences, taylo
 INTEGRATORS = ("idas", "cvodes", "dop853", "taylor")
 ONE_STEP = ("dop853", "taylor")
 CVODES_METHODS = ("adams", "bdf")
+DEFAULT_RTOL = 3e-13
+"""Relative tolerance of a scenario that names none (IDAS/CVODES agree on fig05 with margin)."""
 
 
 class IntegrationError(RuntimeError):
@@ -62,7 +64,7 @@ class IntegratorSettings:
     """
 
     method: str = "idas"
-    rtol: float = 3e-13
+    rtol: float = DEFAULT_RTOL
     cvodes_method: str = "adams"
     max_num_steps: int = 100_000
 

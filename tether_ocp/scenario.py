@@ -28,6 +28,7 @@ from tether_ocp.forces.drag import DEFAULT_AREA_M2, DEFAULT_CD
 from tether_ocp.forces.srp import DEFAULT_CR
 from tether_ocp.gravity_models import GRAVITY_MODELS, load_gravity_model
 from tether_ocp.integration import CVODES_METHODS as VALID_CVODES_METHODS
+from tether_ocp.integration import DEFAULT_RTOL
 from tether_ocp.integration import INTEGRATORS as VALID_INTEGRATORS
 from tether_ocp.model import LAYOUTS as VALID_LAYOUTS
 
@@ -406,7 +407,7 @@ _TABLES: dict[str, _Table] = {
             "output_step_s": _Key(float, True, check=_positive),
             "integrator": _Key(str, default="idas", check=_one_of(VALID_INTEGRATORS)),
             "cvodes_method": _Key(str, default="adams", check=_one_of(VALID_CVODES_METHODS)),
-            "rtol": _Key(float, default=3e-13, check=_within(0.0, 1.0, lo_open=True, hi_open=True)),
+            "rtol": _Key(float, default=DEFAULT_RTOL, check=_within(0.0, 1.0, lo_open=True, hi_open=True)),
             "on_slack": _Key(str, default="stop", check=_one_of(VALID_ON_SLACK)),
             "layout": _Key(str, default="relative", check=_one_of(VALID_LAYOUTS)),
             "state_correction": _Key(str, default="off", check=_one_of(VALID_STATE_CORRECTIONS)),

@@ -32,7 +32,7 @@ from tether_ocp.model import TetherModel
 from tether_ocp.orbit import elements_to_state
 from tether_ocp.scenario import VALID_ON_SLACK, Scenario, ScenarioError
 from tether_ocp.timescales import Epoch
-from tether_ocp.trajectory import Trajectory
+from tether_ocp.trajectory import Trajectory, tension_series
 
 SLACK_TIME_TOL_S = 1e-5
 """Accuracy (s) to which the time of a tension sign change is located."""
@@ -198,7 +198,7 @@ def simulate(
         states, corrections, steps = _propagate_with_correction(
             model, settings, scaling, correction, x0, p, grid, every, builds)
     wall_s = time.perf_counter() - start - sum(b.build_s for b in builds[built_before_run:])
-    tension = _tension_series(model, grid, states, p)
+    tension = tension_series(model, grid, states, p)
 
     times, slack_t = grid, None
     crossing = _first_sign_change(tension)
@@ -272,10 +272,6 @@ def output_grid(duration_s: float, step_s: float) -> np.ndarray:
     """Uniform grid k * step_s from 0 up to the last multiple not after duration_s (s)."""
     count = int(np.floor(duration_s / step_s * (1 + 1e-12)))
     return step_s * np.arange(count + 1)
-
-
-def _tension_series(model: TetherModel, times, states, p) -> np.ndarray:
-    return np.asarray(model.tension.map(len(times))(times, states.T, p)).ravel()
 
 
 def _first_sign_change(tension: np.ndarray) -> int | None:

@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from tether_ocp.integration import DEFAULT_RTOL
 from tether_ocp.libration import libration_angles
 
 if TYPE_CHECKING:
@@ -34,6 +35,12 @@ UNITS = {
     "t_s": "s", "tension_N": "N", "length_m": "m", "alpha_deg": "degree",
     "beta_deg": "degree", "length_error_m": "m", "rate_error_m_s": "m s-1",
 }
+
+
+def tension_series(model: "TetherModel", t_s: np.ndarray, states: np.ndarray,
+                   p: np.ndarray) -> np.ndarray:
+    """The tension (n,), N, of the states (n, 12) at times t_s (s)."""
+    return np.asarray(model.tension.map(len(t_s))(t_s, states.T, p)).ravel()
 
 
 @dataclass
@@ -99,7 +106,7 @@ class Trajectory:
         sats = np.asarray(model.to_satellites.map(n)(xs, p)).T
         rel = np.asarray(model.to_relative.map(n)(xs, p)).T
         r_cm, v_cm, d, d_dot = rel[:, 0:3], rel[:, 3:6], rel[:, 6:9], rel[:, 9:12]
-        tension = (np.asarray(model.tension.map(n)(t_s, xs, p)).ravel() if tension_N is None
+        tension = (tension_series(model, t_s, states, p) if tension_N is None
                    else np.asarray(tension_N, dtype=float))
         length = np.asarray(model.length.map(n)(t_s, p)[0]).ravel()
         length_error, rate_error = (np.asarray(e).ravel()
@@ -221,7 +228,7 @@ class Trajectory:
                 f"{self.info.get('rtol'):g}: the tension and libration are not reliable"
                 + ("" if self.slack_t_s is None else
                    f", nor the slack tether at t = {self.slack_t_s:.3f} s")
-                + "; tighten [propagation] rtol (default 3e-13)")
+                + f"; tighten [propagation] rtol (default {DEFAULT_RTOL:g})")
 
     def _correction_summary(self) -> dict[str, Any]:
         names = {"correction_newton_iters_max": "newton_iterations",
