@@ -12,7 +12,8 @@ builds and loads everything; builds are not timed).
   build (the integration with sensitivities, dT(t_k)/dq, the minimum and its derivative),
   against one propagation of the same scenario as ``simulate`` runs it (``Propagator.run``:
   the integration, the tension, the slack check) plus its minimum tension, with the
-  scenario's integrator (IDAS) and with CVODES; medians of ``--repeats`` runs, interleaved.
+  scenario's integrator (``auto``: taylor on fig05, dop853 on fig07), with IDAS and with
+  CVODES; medians of ``--repeats`` runs, interleaved.
 - Sweep: ``tether-ocp sweep``'s ``run_sweep`` of ``scenarios/monte_carlo_perturbed_baseline``
   (fig07, 12 h, every perturbation, with the issue's uncertainty table) on two local worker
   processes, the wall time of the whole sweep (worker start-up, model builds and cache loads
@@ -48,8 +49,9 @@ def derivative_cost(name: str, repeats: int) -> dict:
     scenario = tether_ocp.load_scenario(SCENARIOS / CASES[name])
     derivatives = SensitivityPropagator(scenario, len(DEFAULT_WRT))
     x0, p, dx0, dp = StudyValues(scenario, derivatives.model).linearised(DEFAULT_WRT)
-    propagators = {integrator: Propagator(scenario.updated({"propagation": {
-        "integrator": integrator}})) for integrator in ("idas", "cvodes")}
+    propagators = {"default": Propagator(scenario),
+                   **{integrator: Propagator(scenario.updated({"propagation": {
+                       "integrator": integrator}})) for integrator in ("idas", "cvodes")}}
 
     def propagate(propagator):
         start = time.perf_counter()
@@ -75,7 +77,9 @@ def derivative_cost(name: str, repeats: int) -> dict:
     median = {key: statistics.median(values) for key, values in walls.items()}
     return {
         "wall_s": median, "steps": steps, "repeats": repeats,
-        "ratio_to_scenario_propagation": median["sensitivities"] / median["propagation_idas"],
+        "ratio_to_scenario_propagation": median["sensitivities"] / median["propagation_default"],
+        "scenario_integrator": propagators["default"].settings.method,
+        "ratio_to_idas_propagation": median["sensitivities"] / median["propagation_idas"],
         "ratio_to_cvodes_propagation": median["sensitivities"] / median["propagation_cvodes"],
         "derivative_integrator": derivatives.settings.method,
     }
@@ -125,8 +129,11 @@ def main() -> None:
     for name in args.cases.split(","):
         results["derivatives"][name] = cost = derivative_cost(name, args.repeats)
         print(f"{name}: four sensitivities {cost['wall_s']['sensitivities']:.4f} s, "
-              f"propagation idas {cost['wall_s']['propagation_idas']:.4f} s "
-              f"(x{cost['ratio_to_scenario_propagation']:.2f}), cvodes "
+              f"propagation {cost['scenario_integrator']} (the scenario's) "
+              f"{cost['wall_s']['propagation_default']:.4f} s "
+              f"(x{cost['ratio_to_scenario_propagation']:.2f}), idas "
+              f"{cost['wall_s']['propagation_idas']:.4f} s "
+              f"(x{cost['ratio_to_idas_propagation']:.2f}), cvodes "
               f"{cost['wall_s']['propagation_cvodes']:.4f} s "
               f"(x{cost['ratio_to_cvodes_propagation']:.2f}); steps {cost['steps']}", flush=True)
     if args.sweep_samples:
