@@ -20,7 +20,7 @@ from collections.abc import Sequence
 import casadi as ca
 
 from tether_ocp.forces.base import Force
-from tether_ocp.forces.point_mass import point_mass_acceleration, tidal_difference
+from tether_ocp.forces.point_mass import central_pair, point_mass_acceleration
 from tether_ocp.length import LengthProfile
 from tether_ocp.parameters import Parameter, ParameterSet
 
@@ -94,12 +94,14 @@ class TetherModel:
         gm2, rest2 = self._split_accelerations(self.forces2, r2, v2, t, p)
         a1 = point_mass_acceleration(gm1, r1) + rest1
         a2 = point_mass_acceleration(gm2, r2) + rest2
-        a_cm = (m1 * a1 + m2 * a2) / m
         if layout == "relative" and ca.is_equal(gm1, gm2, 2):
             # a2 - a1 is ~1e-6 of either; its central part is formed without cancellation
-            relative_gravity = tidal_difference(gm1, r_cm, d, m2 / m) + (rest2 - rest1)
+            central1, tidal = central_pair(gm1, r_cm, d, m2 / m)
+            relative_gravity = tidal + (rest2 - rest1)
+            a_cm = central1 + (m2 / m) * tidal + (m1 * rest1 + m2 * rest2) / m
         else:
             relative_gravity = a2 - a1
+            a_cm = (m1 * a1 + m2 * a2) / m
         pull = tension * d / self.length_expr  # tether force on m1, N
         if layout == "relative":
             # The centre-of-mass equation has no T (the tether is internal), and the

@@ -19,11 +19,22 @@ def point_mass_acceleration(gm, r):
 def tidal_difference(gm, r_cm, d, mu):
     """a(r2) - a(r1) of point-mass gravity, without cancellation, m/s^2.
 
-    r1 = r_cm - mu d, r2 = r_cm + (1 - mu) d (m), mu = m2/m. The plain difference of
-    two ~9 m/s^2 accelerations loses 1e-10 of a 10 m tether's ~1e-5 m/s^2 difference;
-    here no two large numbers are subtracted:
-    a2 - a1 = -gm [d (1-mu)/|r2|^3 + d mu/|r1|^3 + r_cm (1/|r2|^3 - 1/|r1|^3)], with
-    |r1|^2 - |r2|^2 = -d.(2 r_cm + (1 - 2 mu) d) carried through |r1|^3 - |r2|^3.
+    r1 = r_cm - mu d, r2 = r_cm + (1 - mu) d (m), mu = m2/m; see :func:`central_pair`.
+    """
+    return central_pair(gm, r_cm, d, mu)[1]
+
+
+def central_pair(gm, r_cm, d, mu):
+    """(a(r1), a(r2) - a(r1)) of point-mass gravity, the difference without cancellation,
+    m/s^2, for r1 = r_cm - mu d, r2 = r_cm + (1 - mu) d (m), mu = m2/m.
+
+    The plain difference of two ~9 m/s^2 accelerations loses 1e-10 of a 10 m tether's
+    ~1e-5 m/s^2 difference; here no two large numbers are subtracted:
+    a2 - a1 = -gm [d / |r2|^3 - r1 (|r2|^3 - |r1|^3) / (|r1|^3 |r2|^3)], with
+    |r2|^2 - |r1|^2 = d.(2 r_cm + (1 - 2 mu) d) carried through |r2|^3 - |r1|^3. The
+    centre of mass's acceleration is then a(r1) + mu (a(r2) - a(r1)): the pair shares
+    |r1|^3 and the difference (heyoka's form; the Taylor step has 17 series products and
+    9 divisions instead of 20 and 11 with (m1 a(r1) + m2 a(r2)) / m).
     """
     r1, r2 = r_cm - mu * d, r_cm + (1 - mu) * d
     s1, s2 = ca.dot(r1, r1), ca.dot(r2, r2)
@@ -31,7 +42,7 @@ def tidal_difference(gm, r_cm, d, mu):
     c1, c2 = s1 * n1, s2 * n2  # |r1|^3, |r2|^3
     square_gap = ca.dot(d, 2 * r_cm + (1 - 2 * mu) * d)  # |r2|^2 - |r1|^2
     cube_gap = square_gap / (n1 + n2) * (s1 + n1 * n2 + s2)  # |r2|^3 - |r1|^3
-    return -gm * (d * ((1 - mu) / c2 + mu / c1) - r_cm * (cube_gap / (c1 * c2)))
+    return -gm * r1 / c1, -gm * (d / c2 - r1 * (cube_gap / (c1 * c2)))
 
 
 class PointMassGravity:
