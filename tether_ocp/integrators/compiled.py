@@ -34,11 +34,18 @@ from pathlib import Path
 import casadi as ca
 
 COMPILER_FLAGS = ("-O2",)
-HOST_FLAGS = ("-O2", "-march=native")
+"""What every C compiler takes (the fallback of a compiler that refuses the others)."""
+PORTABLE_FLAGS = ("-O2", "-fno-semantic-interposition")
+"""The default: CasADi's generated helpers (casadi_sq, casadi_fmax, ...) are not static, so
+in a shared library each call went through the PLT, not inlined; this lets gcc inline
+them (same arithmetic without fused multiply-adds)."""
+HOST_FLAGS = ("-O3", "-march=native", "-fno-semantic-interposition")
 """For loops dominated by arithmetic (the Taylor integrator's): the host's instruction set,
-whose fused multiply-adds make the Taylor step 25 % cheaper (fig05, order 18, measured);
-the cache key then names the processor, since the code runs only on its kind. Fused
-multiply-adds change roundings: check the accuracy of what is compiled so."""
+whose fused multiply-adds make the Taylor step 25 % cheaper (fig05, order 18, measured),
+and -O3 (fig05 order 16, 12 h: 4 % less than -O2, min of 300 interleaved runs; the build
+5.5 s instead of 4.8 s); the cache key then names the processor, since the code runs only
+on its kind. Fused multiply-adds change roundings: check the accuracy of what is compiled
+so."""
 _LOCK = threading.Lock()  # jit writes its sources into the working directory
 _warned = False
 _LOADED: OrderedDict[Path, ca.Function] = OrderedDict()  # in this process, by cache file
@@ -76,7 +83,7 @@ def cache_dir() -> Path:
 
 
 def cached(name: str, key_material: str, build: Callable[[dict], ca.Function],
-           flags: tuple[str, ...] = COMPILER_FLAGS) -> tuple[ca.Function, BuildInfo]:
+           flags: tuple[str, ...] = PORTABLE_FLAGS) -> tuple[ca.Function, BuildInfo]:
     """A compiled Function from the cache, or built with ``build(jit_options)`` and stored.
 
     ``key_material`` must determine the Function completely (e.g. the serialized
