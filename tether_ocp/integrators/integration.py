@@ -35,7 +35,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from tether_ocp.integrators.compiled import COMPILER_FLAGS, HOST_FLAGS, BuildInfo, cached
+from tether_ocp.integrators.compiled import HOST_FLAGS, PORTABLE_FLAGS, BuildInfo, cached
 from tether_ocp.model import TetherModel
 from tether_ocp.integrators import runge_kutta, stepping
 from tether_ocp.integrators import taylor as taylor_module
@@ -101,6 +101,8 @@ class Scaling:
     constraint : scale of the acceleration-level constraint residual, m^2/s^2
         (its sensitivity to T times ``tension_N``).
     tether_m, tether_rate_m_s : scales of the tether vector and of its rate.
+    taylor_states : (12,) the scales taylor integrates with: ``states`` with the tether
+        rate in units of L n (n the orbit rate; heyoka's units), see :meth:`for_method`.
     """
 
     states: np.ndarray
@@ -108,6 +110,7 @@ class Scaling:
     constraint: float
     tether_m: float
     tether_rate_m_s: float
+    taylor_states: np.ndarray
 
     @classmethod
     def at_initial_state(cls, model: TetherModel, x0: np.ndarray, p: np.ndarray) -> "Scaling":
@@ -118,12 +121,27 @@ class Scaling:
         rate = length * max(orbit_rate, np.linalg.norm(d_dot) / length)
         if model.layout == "relative":
             blocks = (np.linalg.norm(r_cm), np.linalg.norm(v_cm), length, rate)
+            taylor_blocks = (*blocks[:3], length * orbit_rate)
         else:
             x = np.asarray(x0, dtype=float).ravel()
-            blocks = tuple(np.linalg.norm(x[i:i + 3]) for i in (0, 3, 6, 9))
+            blocks = taylor_blocks = tuple(np.linalg.norm(x[i:i + 3]) for i in (0, 3, 6, 9))
         tension = abs(float(model.tension(0.0, x0, p)))
         slope = abs(float(model.constraint_slope(0.0, x0, p)))
-        return cls(np.repeat(blocks, 3), tension, slope * tension, length, rate)
+        return cls(np.repeat(blocks, 3), tension, slope * tension, length, rate,
+                   np.repeat(taylor_blocks, 3))
+
+    def for_method(self, method: str) -> np.ndarray:
+        """The state scales ``method`` integrates with (12,).
+
+        taylor's step rule (Jorba & Zou) takes rho from (A / |y_[j]|_inf)^(1/j) with
+        A = max(|y|_inf, 1): relative to the largest component, or absolute below 1. With
+        every block scaled to size 1 the floor decides, and the steps of a tumbling tether
+        came out 1.7 % longer than heyoka's at equal order (fig05 order 16: 741 steps and a
+        tension error of 1.4e-10 against heyoka's 753 and 7.8e-11). In heyoka's units the
+        tether rate is |d'| / (L n) ~ 4.5 there, A is relative to the fast component, and
+        the steps are heyoka's. The other methods control errors per component, with
+        every component of size 1."""
+        return self.taylor_states if method == "taylor" else self.states
 
 
 class GridIntegrator:
@@ -146,6 +164,13 @@ class GridIntegrator:
                                                    directions=directions)
         self._model, self._scaling, self._settings = model, scaling, settings
         self.stats: dict = {}
+        if isinstance(self._integrator, ChunkedIntegrator):
+            count = len(self.grid) - 1
+            self._step = (self.grid[-1] - self.grid[0]) / count
+            uniform = self.grid[0] + self._step * np.arange(count + 1)
+            # to rounding: k * 0.1 s is not k times the double nearest 0.1 s
+            if not np.allclose(self.grid, uniform, rtol=0, atol=1e-12 * abs(self.grid[-1])):
+                raise ValueError(f"{settings.method} needs a uniform output grid")
 
     def with_scaling(self, scaling: Scaling) -> "GridIntegrator":
         """The same compiled integrator for the scales of another initial state (they are
@@ -158,19 +183,15 @@ class GridIntegrator:
         """States (len(grid), 12) in SI units; raises IntegrationError on failure."""
         x0 = np.asarray(x0, dtype=float).ravel()
         if isinstance(self._integrator, ChunkedIntegrator):
-            count = len(self.grid) - 1
-            step = (self.grid[-1] - self.grid[0]) / count
-            uniform = self.grid[0] + step * np.arange(count + 1)
-            # to rounding: k * 0.1 s is not k times the double nearest 0.1 s
-            if not np.allclose(self.grid, uniform, rtol=0, atol=1e-12 * abs(self.grid[-1])):
-                raise ValueError(f"{self._settings.method} needs a uniform output grid")
             states = _numeric(_advance_one_step, self._integrator, self._scaling, self._settings,
-                              x0, p, self.grid[0], step, count, self.grid[-1])
+                              x0, p, self.grid[0], self._step, len(self.grid) - 1,
+                              self.grid[-1])
         else:
-            states = _numeric(_advance, self._integrator, self._model, self._scaling,
-                              self._settings, ca.DM(x0), ca.DM(p), (), 0.0).T
+            states = np.vstack([x0, _numeric(_advance, self._integrator, self._model,
+                                             self._scaling, self._settings, ca.DM(x0),
+                                             ca.DM(p), (), 0.0).T])
         self.stats = self._integrator.stats()
-        return np.vstack([x0, states])
+        return states
 
     def sensitivities(self, x0: np.ndarray, p: np.ndarray, dx0: np.ndarray,
                       dp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -227,7 +248,7 @@ class Stepper:
             return x0[None, :]
         if isinstance(self._integrator, ChunkedIntegrator):
             return _numeric(_advance_one_step, self._integrator, self._scaling, self._settings,
-                            x0, p, t0, h / self._outputs, self._outputs, t0 + h)
+                            x0, p, t0, h / self._outputs, self._outputs, t0 + h)[1:]
         return _numeric(_advance, self._integrator, self._model, self._scaling,
                         self._settings, ca.DM(x0), ca.DM(p), (t0, h), t0).T
 
@@ -317,7 +338,7 @@ def _build_one_step(model: TetherModel, settings: IntegratorSettings, scales: ca
     if settings.method == "dop853":
         # not for the host: its fused multiply-adds made fig07 at rtol 1e-13 end with a
         # tension error of 1.9e-9 instead of 1.4e-10 (the perturbations' differences)
-        order, flags = 8, COMPILER_FLAGS
+        order, flags = 8, PORTABLE_FLAGS
         build, wrap = partial(dop853_chunk, rhs), partial(dop853, rhs=rhs, max_attempts=limit)
     else:
         order, flags = taylor_order(settings.rtol), HOST_FLAGS
@@ -437,11 +458,15 @@ def _scaled_rhs(model: TetherModel, scales: ca.SX, y: ca.SX) -> ca.Function:
 def _advance_one_step(integrator: ChunkedIntegrator, scaling: Scaling,
                       settings: IntegratorSettings, x0: np.ndarray, p, t0: float, dt: float,
                       outputs: int, t_end: float) -> np.ndarray:
-    """SI states (outputs, 12) at t0 + j dt, j = 1..outputs (the last at t_end)."""
-    scales = scaling.states
+    """SI states (outputs + 1, 12) at t0 + j dt, j = 0..outputs (the last at t_end, the
+    first x0 itself)."""
+    scales = scaling.for_method(settings.method)
     p_all = np.concatenate((np.asarray(p, dtype=float).ravel(), scales,
                             [_tension_unit(scaling, settings), scaling.constraint]))
-    return integrator(x0 / scales, p_all, settings.rtol, t0, dt, outputs, t_end) * scales
+    states = integrator(x0 / scales, p_all, settings.rtol, t0, dt, outputs, t_end,
+                        with_start=True, unit=scales)
+    states[0] = x0
+    return states
 
 
 def _advance(integrator: ca.Function, model: TetherModel, scaling: Scaling,

@@ -61,13 +61,15 @@ def chunk_function(name: str, attempt: ca.Function, interpolant: ca.Function,
     """``CHUNK`` events as one Function (c, q) -> (carry, made, states).
 
     c = (the method's carry, the last step's record, the next output's index j >= 1) and
-    q = (the method's constants, the number of outputs); made and states have one column
-    per event: (j of its first output, count), and the count states stacked (zeros for
-    the rest of ``SLOTS``). The events make the outputs in order.
+    q = (the method's constants, the unit u (n,) of the outputs, the number of outputs);
+    made and states have one column per event: (j of its first output, count), and the
+    count states stacked, each multiplied by u (zeros for the rest of ``SLOTS``). The
+    events make the outputs in order.
     """
     X = ca.SX if attempt.is_a("SXFunction") else ca.MX
-    m, r = attempt.size1_out(0), attempt.size1_out(1)
-    C, Q = X.sym("c", m + r + 1), X.sym("q", attempt.size1_in(1) + 1)
+    m, r, k = attempt.size1_out(0), attempt.size1_out(1), attempt.size1_in(1)
+    n = interpolant.size1_out(0)
+    C, Q = X.sym("c", m + r + 1), X.sym("q", k + n + 1)
     j = C[m + r]
 
     def advanced(carry, record):
@@ -79,10 +81,10 @@ def chunk_function(name: str, attempt: ca.Function, interpolant: ca.Function,
         return [ca.vertcat(carry, record, j + count), ca.vertcat(j, count)]
 
     # one flat function each (an SX attempt is inlined: no copies between the parts)
-    step = ca.Function(f"{name}_step", [C, Q], advanced(*attempt(C[:m], Q[:-1])))
+    step = ca.Function(f"{name}_step", [C, Q], advanced(*attempt(C[:m], Q[:k])))
     wait = ca.Function(f"{name}_wait", [C, Q], advanced(C[:m], C[m:m + r]))
     payload, index = interpolant.size1_in(0), X.sym("j")
-    output = ca.Function(f"{name}_output", [C, Q, index], [interpolant(
+    output = ca.Function(f"{name}_output", [C, Q, index], [Q[k:k + n] * interpolant(
         C[m + 2:m + 2 + payload], _output_time(index, Q) - C[m], C[m + 1])])
     none = ca.Function(f"{name}_no_output", [C, Q, index],
                        [ca.DM.zeros(output.size1_out(0))])
@@ -135,17 +137,22 @@ class ChunkedIntegrator:
         return dict(self._stats)
 
     def __call__(self, y0: np.ndarray, p: np.ndarray, rtol: float, t0: float, dt: float,
-                 outputs: int, t_end: float) -> np.ndarray:
-        """Scaled states (outputs, n) at t0 + j dt, j = 1..outputs (the last taken as t_end)."""
+                 outputs: int, t_end: float, with_start: bool = False,
+                 unit: np.ndarray | None = None) -> np.ndarray:
+        """States (outputs, n) at t0 + j dt, j = 1..outputs (the last taken as t_end), in the
+        integrated variables times ``unit`` (n,) (default 1: the variables themselves);
+        ``with_start``: (outputs + 1, n), y0 first (no copy to prepend it)."""
         y0 = np.asarray(y0, dtype=float).ravel()
         p = np.asarray(p, dtype=float).ravel()
         n = y0.size
+        unit = np.ones(n) if unit is None else np.asarray(unit, dtype=float)
         self._carry[:] = 0.0
         method = self._start(t0, y0, p, rtol, t_end)
         self._carry[:method.size] = method
         self._carry[-1] = 1  # the next output
-        self._q[:] = np.concatenate(([t0, dt, t_end, rtol], p, [outputs]))
+        self._q[:] = np.concatenate(([t0, dt, t_end, rtol], p, unit, [outputs]))
         states = np.empty((outputs + 1, n))
+        states[0] = y0 * unit
         slots = np.arange(SLOTS)
         while self._carry[-1] <= outputs:
             self._evaluate()
@@ -154,10 +161,10 @@ class ChunkedIntegrator:
             np.compress(made, self._states, axis=0, out=states[first:last])
             self._carry[:] = self._last
             self._check(t_end)
-        states[-1] = self._carry[HEAD:HEAD + n]  # the last step ends exactly at t_end
+        states[-1] = self._carry[HEAD:HEAD + n] * unit  # the last step ends exactly at t_end
         self._stats = {"nsteps": int(self._carry[2]), "n_rejected": int(self._carry[3]),
                        **self._static}
-        return states[1:]
+        return states if with_start else states[1:]
 
     def _check(self, t_end: float) -> None:
         carry, name = self._carry, self.name
