@@ -36,6 +36,9 @@ class TetherModel:
     forces1, forces2 : forces acting on satellite 1 and 2 (summed).
     length : the prescribed tether length profile L(t).
     layout : ``"relative"`` or ``"satellites"`` (see module docstring).
+    environment : the parametrised environment models the forces use (ephemeris, Earth
+        orientation): their tabulated data join the parameters, so that the model's
+        expressions do not depend on the span and epoch they were made for.
 
     Attributes
     ----------
@@ -57,6 +60,7 @@ class TetherModel:
         forces2: Sequence[Force],
         length: LengthProfile,
         layout: str = "relative",
+        environment: Sequence = (),
     ):
         if layout not in LAYOUTS:
             raise ValueError(f"unknown layout {layout!r}; valid: {', '.join(LAYOUTS)}")
@@ -70,7 +74,11 @@ class TetherModel:
         declared = [*masses, *length.parameters]
         for force in (*self.forces1, *self.forces2):
             declared.extend(force.parameters)
-        self.params = ParameterSet(declared)
+        symbols = {}
+        for part in environment:
+            declared.extend(part.parameters)
+            symbols.update(part.symbols)
+        self.params = ParameterSet(declared, symbols)
         p = self.params.symbols
 
         self.t = ca.SX.sym("t")

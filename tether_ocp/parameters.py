@@ -19,12 +19,16 @@ class Parameter:
     nominal : value used unless a caller overrides it, in ``unit``.
     unit : SI unit of the value.
     description : one line for documentation and error messages.
+    tabulated : environment data fitted or read for the run (the Chebyshev series of the
+        ephemeris and of the Earth orientation), a parameter so that one compiled model
+        serves every span and epoch, not a physical value to vary in a study.
     """
 
     name: str
     nominal: float
     unit: str
     description: str = ""
+    tabulated: bool = False
 
 
 class ParameterSet:
@@ -35,7 +39,11 @@ class ParameterSet:
     two declarations of one name with different nominal values are an error.
     """
 
-    def __init__(self, parameters: Iterable[Parameter]):
+    def __init__(self, parameters: Iterable[Parameter],
+                 symbols: Mapping[str, ca.SX] | None = None):
+        """``symbols``: the scalar SX symbol of parameters whose expressions exist already
+        (environment data, see :class:`tether_ocp.environment.chebyshev.PiecewiseChebyshev`);
+        the others get new ones."""
         unique: dict[str, Parameter] = {}
         for par in parameters:
             known = unique.get(par.name)
@@ -46,7 +54,10 @@ class ParameterSet:
                 )
             unique[par.name] = par
         self.parameters: tuple[Parameter, ...] = tuple(unique.values())
-        self.symbol = ca.SX.sym("p", len(self.parameters))
+        given = dict(symbols or {})
+        fresh = ca.SX.sym("p", len(self.parameters))
+        self.symbol = ca.vertcat(ca.SX(0, 1), *[given.get(par.name, fresh[i])
+                                             for i, par in enumerate(self.parameters)])
         self.symbols: dict[str, ca.SX] = {
             par.name: self.symbol[i] for i, par in enumerate(self.parameters)
         }
@@ -54,6 +65,11 @@ class ParameterSet:
     @property
     def names(self) -> tuple[str, ...]:
         return tuple(par.name for par in self.parameters)
+
+    @property
+    def physical_names(self) -> tuple[str, ...]:
+        """The names of the parameters that are not tabulated environment data."""
+        return tuple(par.name for par in self.parameters if not par.tabulated)
 
     def values(self, overrides: Mapping[str, float] | None = None) -> np.ndarray:
         """Numeric parameter vector: nominal values, replaced by ``overrides``."""

@@ -56,7 +56,8 @@ def build_model(scenario: Scenario) -> TetherModel:
     share one DE405 ephemeris, and those that need the Earth's orientation (the
     geopotential's rotation; the figure axis for the atmosphere's heights and bulge and
     the shadow; the angular velocity the atmosphere co-rotates with) one
-    EarthOrientation, both built for the scenario's duration.
+    EarthOrientation, both built for the scenario's duration, their data parameters of
+    the model (so that one compiled model serves runs of any length up to ~4 days).
     """
     forces, sats = scenario.forces, scenario.satellites
     epoch = Epoch(scenario.orbit.epoch, forces.ut1_utc_s)
@@ -64,14 +65,15 @@ def build_model(scenario: Scenario) -> TetherModel:
     orientation = None
     if forces.needs_earth_orientation:
         orientation = EarthOrientation(epoch, forces.polar_motion_x_rad,
-                                       forces.polar_motion_y_rad, span_s=span_s)
+                                       forces.polar_motion_y_rad, span_s=span_s,
+                                       parametrised=True)
     if forces.gravity == "point-mass":
         gravity = PointMassGravity()
     else:
         gravity = Geopotential(load_gravity_model(forces.gravity), forces.degree, forces.order,
                                orientation.inertial_to_earth_fixed)
     shared = [gravity]
-    ephemeris = Ephemeris(epoch, span_s) if forces.needs_ephemeris else None
+    ephemeris = Ephemeris(epoch, span_s, parametrised=True) if forces.needs_ephemeris else None
     shared += [getattr(ThirdBodyGravity, body)(ephemeris) for body in forces.third_body]
     own: dict[int, list] = {1: [], 2: []}
     for k, area, cd, cr in ((1, sats.area1_m2, sats.cd1, sats.cr1),
@@ -88,6 +90,7 @@ def build_model(scenario: Scenario) -> TetherModel:
     return TetherModel(
         sats.m1_kg, sats.m2_kg, forces1=shared + own[1], forces2=shared + own[2],
         length=ConstantLength(scenario.tether.length_m), layout=scenario.propagation.layout,
+        environment=[part for part in (orientation, ephemeris) if part is not None],
     )
 
 

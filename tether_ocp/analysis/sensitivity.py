@@ -268,7 +268,7 @@ def tension_sensitivity(scenario: Scenario, wrt: Sequence[str] = DEFAULT_WRT, *,
     slack = first_slack(propagator.model, run.advance, run.t_s, run.states, p, run.tension_N)
     return TensionSensitivity(
         t_s=run.t_s, tension_N=run.tension_N, wrt=wrt,
-        units={name: values.parameters.parameters[values.names.index(name)].unit
+        units={name: values.parameter(name).unit
                for name in wrt},
         derivatives={name: run.derivatives[:, j] for j, name in enumerate(wrt)},
         minimum=run.minimum,

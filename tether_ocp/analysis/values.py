@@ -52,11 +52,18 @@ class StudyValues:
 
     @property
     def names(self) -> tuple[str, ...]:
-        return self.parameters.names
+        """The values a study can name: the libration and the physical parameters (not the
+        tabulated environment data)."""
+        return self.parameters.physical_names
+
+    def parameter(self, name: str) -> Parameter:
+        """The declaration of the value ``name`` (its nominal value, unit, description)."""
+        self.require([name])
+        return next(par for par in self.parameters.parameters if par.name == name)
 
     def nominal(self, name: str) -> float:
         """The scenario's own value of ``name``, in its unit."""
-        return self.parameters.parameters[self.names.index(self.require([name])[0])].nominal
+        return self.parameter(name).nominal
 
     def require(self, names: Sequence[str]) -> tuple[str, ...]:
         """``names`` as a tuple; ScenarioError (one line) for a name the scenario lacks."""

@@ -18,6 +18,8 @@ import casadi as ca
 import numpy as np
 from numpy.polynomial import chebyshev
 
+from tether_ocp.parameters import Parameter
+
 OVERSHOOT_PAD_S = 600.0
 """Time (s) past either end of a span over which the expressions stay exact (an
 integrator may step past its last output and interpolate back)."""
@@ -67,6 +69,10 @@ class PiecewiseChebyshev:
     boundaries_s : the model times (s) where segment i + 1 takes over from segment i,
         one fewer than the segments.
     factor : a constant the series are multiplied by (e.g. a unit conversion).
+
+    Attributes
+    ----------
+    parameters, symbols : empty unless :meth:`parametrise` made the data parameters.
     """
 
     def __init__(self, segments: Sequence[ChebyshevSegment], boundaries_s: Sequence[float],
@@ -77,15 +83,66 @@ class PiecewiseChebyshev:
         self.segments = tuple(segments)
         self.boundaries_s = tuple(float(b) for b in boundaries_s)
         self._coefficients = [ca.DM(factor * s.coefficients) for s in self.segments]
+        self.parameters: tuple[Parameter, ...] = ()
+        self.symbols: dict[str, ca.SX] = {}
+        self._symbolic: list | None = None  # per slot: (coefficients, scale, shift, start)
+
+    def parametrise(self, name: str, slots: int, unit: str) -> None:
+        """Make the data parameters: a symbolic expression of t (SX) then holds ``slots``
+        segments whose coefficients, scale, shift and start time are
+        :class:`~tether_ocp.parameters.Parameter` symbols (``tabulated``), their nominal
+        values this span's; the slots past the span's segments start at +huge and are zero.
+        So every span with at most ``slots`` segments has the same expression, and one
+        compiled model serves them all. Numeric t still evaluates the numbers.
+
+        name : the parameters' prefix; unit : the series' unit.
+        """
+        if slots < len(self.segments):
+            raise ValueError(f"{len(self.segments)} segments do not fit {slots} slots")
+        rows, degree = self._coefficients[0].shape
+        parameters, slot_symbols = [], []
+        for k in range(slots):
+            real = k < len(self.segments)
+            values = (np.asarray(self._coefficients[k]) if real else np.zeros((rows, degree)))
+            segment = self.segments[k] if real else ChebyshevSegment(values, 0.0, 0.0)
+            start = (-_NEVER if k == 0 else self.boundaries_s[k - 1] if real else _NEVER)
+            named = [(f"{name}_{k}_c{i}_{j}", values[i, j], unit)
+                     for i in range(rows) for j in range(degree)]
+            named += [(f"{name}_{k}_scale", segment.scale, "1/s"),
+                      (f"{name}_{k}_shift", segment.shift, "-"), (f"{name}_{k}_start", start, "s")]
+            symbols = [ca.SX.sym(label) for label, _, _ in named]
+            parameters += [Parameter(label, float(value), u, f"{name} series, slot {k}",
+                                     tabulated=True) for label, value, u in named]
+            self.symbols.update({label: symbol for (label, _, _), symbol
+                                 in zip(named, symbols)})
+            coefficients = ca.reshape(ca.vertcat(*symbols[:rows * degree]), degree, rows).T
+            slot_symbols.append((coefficients, *symbols[rows * degree:]))
+        self.parameters = tuple(parameters)
+        self._symbolic = slot_symbols
 
     def __call__(self, t):
         """The k series at t (a (k, 1) casadi value of the type of t)."""
-        pieces = [clenshaw(coefficients, segment.scale * t + segment.shift)
-                  for coefficients, segment in zip(self._coefficients, self.segments)]
-        value = pieces[-1]
-        for boundary, piece in zip(reversed(self.boundaries_s), reversed(pieces[:-1])):
-            value = ca.if_else(t < boundary, piece, value)
+        if self._symbolic is not None and isinstance(t, ca.SX):
+            pieces = [(clenshaw(coefficients, scale * t + shift), start)
+                      for coefficients, scale, shift, start in self._symbolic]
+        else:
+            pieces = [(clenshaw(coefficients, segment.scale * t + segment.shift), start)
+                      for coefficients, segment, start in zip(
+                          self._coefficients, self.segments, (None, *self.boundaries_s))]
+        value = pieces[-1][0]
+        for (piece, _), (_, start) in zip(reversed(pieces[:-1]), reversed(pieces[1:])):
+            value = ca.if_else(t < start, piece, value)
         return value
+
+
+_NEVER = 1e300
+"""The start (s) of a slot no segment fills, and before the first: never reached."""
+
+
+def slots_for(count: int, least: int = 1) -> int:
+    """The slots a series of ``count`` segments is compiled with: the next power of two, at
+    least ``least`` (few distinct models as the span grows)."""
+    return max(least, 1 << max(0, count - 1).bit_length())
 
 
 def fit_segments(function: Callable[[np.ndarray], np.ndarray], start_s: float, end_s: float,
@@ -155,6 +212,19 @@ class Span:
             raise ValueError(
                 f"a run of {duration_s} s does not fit the {self.span_label} span "
                 f"[0, {self.span_s}] s; build the {type(self).__name__} with a longer span_s")
+
+    def _shared(self, what: str, t, compute):
+        """compute(t), built once per symbol t: every force of a model asks for the
+        environment at the model's one t, and an SX graph would otherwise hold a copy
+        of the series for each."""
+        if not isinstance(t, (ca.SX, ca.MX)):
+            return compute(t)
+        built = self.__dict__.setdefault("_built", {})  # what -> (symbol t, expression)
+        symbol, value = built.get(what, (None, None))
+        if symbol is not t:
+            value = compute(t)
+            built[what] = (t, value)
+        return value
 
     def _check_time(self, t) -> None:
         """Raise ValueError for a numeric t outside [0, span_s] (symbols pass)."""

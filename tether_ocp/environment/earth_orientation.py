@@ -13,7 +13,7 @@ X(t), Y(t) and the CIO locator s(t) (``erfa.c2ixys``),
 ERA the Earth rotation angle (``erfa.era00``, linear in UT1) and W the polar motion
 matrix (``erfa.pom00``). X, Y and s come from ``erfa.xys06a`` (the full IAU 2006/2000A
 series) through Chebyshev fits over the run (:mod:`tether_ocp.environment.chebyshev`,
-a segment per 32 days at most, each fitted to 1e-14 rad), so
+a segment of degree 40 per 32 days at most, each fitted to 1e-14 rad), so
 R(t) is a smooth casadi expression of the model time t. Against ``erfa.c2t06a``
 (tests, epochs 2000-2030): within 6e-14 rad over 1 day and 3e-13 rad over 30 days,
 most of it the held s' below; C held at its epoch value erred by 1.9e-7 rad after 12 h
@@ -44,8 +44,9 @@ import erfa
 import numpy as np
 
 from tether_ocp.environment.chebyshev import (OVERSHOOT_PAD_S, PiecewiseChebyshev, Span,
-                                              fit_segments)
+                                              fit_segments, slots_for)
 from tether_ocp.environment.timescales import SECONDS_PER_DAY, Epoch
+from tether_ocp.parameters import Parameter
 
 EARTH_ROTATION_RATE_RAD_S = 2.0 * math.pi * 1.00273781191135448 / 86400.0
 """Rate of the Earth rotation angle, rad per second of UT1 (IERS 2010 eq. 5.15)."""
@@ -54,9 +55,13 @@ FIT_TOLERANCE_RAD = 1e-14
 """Largest error of the X, Y, s fits at their check points, rad."""
 
 LONGEST_SEGMENT_S = 32 * SECONDS_PER_DAY
-"""Longest Chebyshev segment of X, Y, s (a 30-day run is one segment of degree <= 40)."""
+"""Longest Chebyshev segment of X, Y, s (a 30-day run is one segment)."""
 
-_DEGREES = tuple(range(6, 49, 2))
+DEGREE = 40
+"""Degree of every segment of X, Y, s: the lowest that fits 32 days to 1e-14 rad at the
+epochs tried (2000-2030: 36-38; 6 would do for 2 days), fixed so that a run of any length
+up to 32 days has the same model (the series' coefficients are its data; a longer span
+has more segments)."""
 
 
 class EarthOrientation(Span):
@@ -67,6 +72,9 @@ class EarthOrientation(Span):
     epoch : the scenario epoch (its UT1 - UTC enters the Earth rotation angle).
     xp_rad, yp_rad : polar motion coordinates of the CIP (rad), IERS Bulletin A.
     span_s : the model times [0, span_s] (s) the expressions must cover, > 0.
+    parametrised : the fits' data as tabulated parameters (see
+        :meth:`~tether_ocp.environment.chebyshev.PiecewiseChebyshev.parametrise`) rather
+        than constants; ``parameters`` and ``symbols`` then list them.
 
     Attributes
     ----------
@@ -79,7 +87,7 @@ class EarthOrientation(Span):
     span_label = "Earth orientation"
 
     def __init__(self, epoch: Epoch, xp_rad: float = 0.0, yp_rad: float = 0.0,
-                 span_s: float = SECONDS_PER_DAY):
+                 span_s: float = SECONDS_PER_DAY, parametrised: bool = False):
         span_s = float(span_s)
         if not (math.isfinite(span_s) and span_s > 0):
             raise ValueError(f"span_s = {span_s} s must be positive and finite")
@@ -92,14 +100,18 @@ class EarthOrientation(Span):
         self.polar_motion = np.array(erfa.pom00(self.xp_rad, self.yp_rad, erfa.sp00(*tt)))
         self.era0_rad = float(erfa.era00(*epoch.jd_ut1))
         self._w = ca.DM(self.polar_motion)
-        self._built: dict = {}  # what -> (symbol t, expression), see _shared
 
         def xys(t_s: np.ndarray) -> np.ndarray:
             return np.array(erfa.xys06a(tt[0], tt[1] + t_s / SECONDS_PER_DAY))
 
         self.pole_coordinates: PiecewiseChebyshev = fit_segments(
             xys, -OVERSHOOT_PAD_S, span_s + OVERSHOOT_PAD_S, tolerance=FIT_TOLERANCE_RAD,
-            longest_s=LONGEST_SEGMENT_S, degrees=_DEGREES)
+            longest_s=LONGEST_SEGMENT_S, degrees=(DEGREE,))
+        if parametrised:
+            self.pole_coordinates.parametrise(
+                "cip_xys", slots_for(len(self.pole_coordinates.segments)), "rad")
+        self.parameters: tuple[Parameter, ...] = self.pole_coordinates.parameters
+        self.symbols: dict[str, ca.SX] = self.pole_coordinates.symbols
 
     def earth_rotation_angle(self, t):
         """ERA(t) = ERA(epoch) + rate x UT1 seconds since the epoch (rad, not wrapped)."""
@@ -144,18 +156,6 @@ class EarthOrientation(Span):
         self._check_time(t)
         xys = self._shared("xys", t, self.pole_coordinates)
         return xys[0], xys[1], xys[2]
-
-    def _shared(self, what: str, t, compute):
-        """compute(t), built once per symbol t: every force of a model asks for the
-        orientation at the model's one t, and an SX graph would otherwise hold a copy
-        of the series for each."""
-        if not isinstance(t, (ca.SX, ca.MX)):
-            return compute(t)
-        symbol, value = self._built.get(what, (None, None))
-        if symbol is not t:
-            value = compute(t)
-            self._built[what] = (t, value)
-        return value
 
 
 def _cip_matrix(x, y):

@@ -46,16 +46,24 @@ import numpy as np
 from jplephem.ephem import Ephemeris as _JplEphemeris
 
 from tether_ocp.environment.chebyshev import (OVERSHOOT_PAD_S, ChebyshevSegment,
-                                              PiecewiseChebyshev, Span)
+                                              PiecewiseChebyshev, Span, slots_for)
 from tether_ocp.environment.timescales import SECONDS_PER_DAY, Epoch
+from tether_ocp.parameters import Parameter
 
 _KM = 1000.0
 
 
 @functools.lru_cache(maxsize=1)
 def _de405() -> _JplEphemeris:
-    """DE405 through jplephem, loaded once per process (it caches the series it reads)."""
+    """DE405 through jplephem (its constants and file layout), loaded once per process."""
     return _JplEphemeris(de405)
+
+
+@functools.lru_cache(maxsize=None)
+def _series(body: str) -> np.ndarray:
+    """A body's DE405 series (n_sets, 3, n_coefficients), km, memory-mapped: a run reads the
+    few sets it covers, not the 17 MB of the Moon's 600 years (0.05 s for the three bodies)."""
+    return np.load(_de405().path(f"jpl-{body}.npy"), mmap_mode="r")
 
 
 def coverage_utc() -> tuple[datetime, datetime]:
@@ -89,7 +97,8 @@ def _chebyshev_track(coefficients, start: float, days: float, epoch: Epoch, t_lo
     segments, boundaries = [], []
     for k in range(first, last + 1):
         offset_days = (base - k * days) + tdb2  # of t = 0 from the segment's start
-        segments.append(ChebyshevSegment(coefficients[k], scale, 2.0 * offset_days / days - 1.0))
+        segments.append(ChebyshevSegment(np.array(coefficients[k]), scale,
+                                         2.0 * offset_days / days - 1.0))
         if k > first:  # model time of the segment's start
             boundaries.append(-offset_days * SECONDS_PER_DAY / rate)
     return PiecewiseChebyshev(segments, boundaries, factor=_KM)
@@ -110,6 +119,11 @@ class Ephemeris(Span):
     emrat : Earth/Moon mass ratio of DE405.
     name : ``"DE405"``.
 
+    parametrised : the series' data as tabulated parameters (see
+        :meth:`~tether_ocp.environment.chebyshev.PiecewiseChebyshev.parametrise`; at least
+        2 slots per body, so that every run up to ~4 days has the same model) rather than
+        constants; ``parameters`` and ``symbols`` then list them.
+
     Raises
     ------
     ValueError
@@ -120,7 +134,7 @@ class Ephemeris(Span):
     name = "DE405"
     span_label = "ephemeris"
 
-    def __init__(self, epoch: Epoch, span_s: float):
+    def __init__(self, epoch: Epoch, span_s: float, parametrised: bool = False):
         span_s = float(span_s)
         if not (math.isfinite(span_s) and span_s > 0):
             raise ValueError(f"span_s = {span_s} s must be positive and finite")
@@ -140,7 +154,7 @@ class Ephemeris(Span):
         self._t_lo, self._t_hi = t_lo, t_hi
         tracks = {}
         for body in ("moon", "sun", "earthmoon"):
-            coefficients = jpl.load(body)
+            coefficients = _series(body)
             days = (float(jpl.jomega) - float(jpl.jalpha)) / coefficients.shape[0]
             try:
                 tracks[body] = _chebyshev_track(
@@ -152,19 +166,37 @@ class Ephemeris(Span):
                     f"DE405's coverage (JD(TDB) {float(jpl.jalpha)} to {float(jpl.jomega)})"
                 ) from None
         self._tracks = tracks
+        self.parameters: tuple[Parameter, ...] = ()
+        self.symbols: dict[str, ca.SX] = {}
+        self._bounds = (t_lo, t_hi)
+        if parametrised:
+            for body, track in tracks.items():
+                track.parametrise(f"de405_{body}", slots_for(len(track.segments), 2), "m")
+            bounds = [Parameter(f"de405_{end}_s", value, "s", "end of the ephemeris' span",
+                                tabulated=True) for end, value in (("first", t_lo), ("last", t_hi))]
+            self._bounds = tuple(ca.SX.sym(par.name) for par in bounds)
+            self.parameters = (*(par for track in tracks.values() for par in track.parameters),
+                               *bounds)
+            self.symbols = {par.name: symbol for par, symbol in zip(bounds, self._bounds)}
+            for track in tracks.values():
+                self.symbols.update(track.symbols)
 
     def moon(self, t):
         """Geocentric Moon (3,) in m at model time t (s)."""
         self._check_time(t)
-        return self._covered(t, self._tracks["moon"](t))
+        return self._shared("moon", t, lambda t: self._covered(t, self._tracks["moon"](t)))
 
     def sun(self, t):
         """Geocentric Sun (3,) in m at model time t (s)."""
         self._check_time(t)
+        return self._shared("sun", t, self._sun)
+
+    def _sun(self, t):
         tracks = self._tracks
-        earth = tracks["earthmoon"](t) - self._earth_share * tracks["moon"](t)
+        earth = tracks["earthmoon"](t) - self._earth_share * self.moon(t)
         return self._covered(t, tracks["sun"](t) - earth)
 
     def _covered(self, t, value):
-        inside = ca.logic_and(t >= self._t_lo, t <= self._t_hi)
+        t_lo, t_hi = self._bounds if isinstance(t, ca.SX) else (self._t_lo, self._t_hi)
+        inside = ca.logic_and(t >= t_lo, t <= t_hi)
         return ca.if_else(inside, value, ca.DM.nan(3))
