@@ -79,7 +79,7 @@ def test_all_shipped_scenarios_are_present():
     names = {p.stem for p in SHIPPED}
     assert names >= PAPER_CASES_3_ORBITS | {
         "slack_retrograde_alphadot", "fig10_state_correction", "fig07_perturbed_baseline",
-        "fig08_perturbed_fig5", "fig09_perturbed_900km"}
+        "fig08_perturbed_fig5", "fig09_perturbed_900km", "deploy_10m", "deploy_10m_perturbed"}
 
 
 @pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.stem)
@@ -87,7 +87,8 @@ def test_shipped_scenario_loads(path):
     sc = load_scenario(path)
     assert isinstance(sc, Scenario)
     assert sc.name == path.stem
-    assert "AIAA 2004-5311 Fig." in sc.description or path.stem.startswith("slack")
+    assert ("AIAA 2004-5311 Fig." in sc.description
+            or path.stem.startswith(("slack", "deploy")))
     assert (sc.satellites.m1_kg, sc.satellites.m2_kg, sc.tether.length_m) == (15.0, 5.0, 10.0)
     assert sc.orbit.eccentricity == 0.0
     assert sc.orbit.inclination_rad == pytest.approx(math.radians(51.0))
@@ -193,7 +194,8 @@ def test_unknown_key_lists_valid_keys(tmp_path):
 
 def test_unknown_table_lists_valid_tables(tmp_path):
     message = _error(tmp_path, {"orbits": {"altitude_km": 400.0}})
-    assert "unknown key orbits; valid keys: description, forces, libration, name, orbit," in message
+    assert ("unknown key orbits; valid keys: deployment, description, forces, libration, name, "
+            "orbit," in message)
 
 
 def test_unknown_top_level_key(tmp_path):

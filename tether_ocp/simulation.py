@@ -28,7 +28,7 @@ from tether_ocp.integrators.compiled import BuildInfo, compiler
 from tether_ocp.integrators.integration import (AUTO, GridIntegrator, IntegratorSettings,
                                                 Scaling, Stepper, UnsupportedModelError,
                                                 auto_method, check_supported)
-from tether_ocp.length import ConstantLength
+from tether_ocp.length import ConstantLength, LengthProfile
 from tether_ocp.libration import tether_vector
 from tether_ocp.model import TetherModel
 from tether_ocp.orbit import elements_to_state
@@ -49,7 +49,7 @@ class InaccurateRunWarning(UserWarning):
     """The integration kept the tether length too loosely for its numbers to be trusted."""
 
 
-def build_model(scenario: Scenario) -> TetherModel:
+def build_model(scenario: Scenario, length: LengthProfile | None = None) -> TetherModel:
     """The symbolic model a scenario describes (forces, length profile, layout).
 
     Forces that need the Sun (third body, radiation pressure, Harris-Priester drag)
@@ -58,6 +58,8 @@ def build_model(scenario: Scenario) -> TetherModel:
     the shadow; the angular velocity the atmosphere co-rotates with) one
     EarthOrientation, both built for the scenario's duration, their data parameters of
     the model (so that one compiled model serves runs of any length up to ~4 days).
+    ``length`` replaces the scenario's length (``[tether] profile``, else the constant
+    ``length_m``).
     """
     forces, sats = scenario.forces, scenario.satellites
     epoch = Epoch(scenario.orbit.epoch, forces.ut1_utc_s)
@@ -89,7 +91,8 @@ def build_model(scenario: Scenario) -> TetherModel:
                                earth_rotation=orientation.angular_velocity))
     return TetherModel(
         sats.m1_kg, sats.m2_kg, forces1=shared + own[1], forces2=shared + own[2],
-        length=ConstantLength(scenario.tether.length_m), layout=scenario.propagation.layout,
+        length=length or scenario.tether.profile or ConstantLength(scenario.tether.length_m),
+        layout=scenario.propagation.layout,
         environment=[part for part in (orientation, ephemeris) if part is not None],
     )
 
