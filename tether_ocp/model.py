@@ -100,24 +100,8 @@ class TetherModel:
             d, d_dot = r2 - r1, v2 - v1
         gm1, rest1 = self._split_accelerations(self.forces1, r1, v1, t, p)
         gm2, rest2 = self._split_accelerations(self.forces2, r2, v2, t, p)
-        a1 = point_mass_acceleration(gm1, r1) + rest1
-        a2 = point_mass_acceleration(gm2, r2) + rest2
-        if layout == "relative" and ca.is_equal(gm1, gm2, 2):
-            # a2 - a1 is ~1e-6 of either; its central part is formed without cancellation
-            central1, tidal = central_pair(gm1, r_cm, d, m2 / m)
-            relative_gravity = tidal + (rest2 - rest1)
-            a_cm = central1 + (m2 / m) * tidal + (m1 * rest1 + m2 * rest2) / m
-        else:
-            relative_gravity = a2 - a1
-            a_cm = (m1 * a1 + m2 * a2) / m
-        pull = tension * d / self.length_expr  # tether force on m1, N
-        if layout == "relative":
-            # The centre-of-mass equation has no T (the tether is internal), and the
-            # relative one adds the tension to the small gravity difference only.
-            self.xdot = ca.vertcat(v_cm, a_cm, d_dot, relative_gravity - pull * (1 / m1 + 1 / m2))
-        else:
-            self.xdot = ca.vertcat(v1, a1 + pull / m1, v2, a2 - pull / m2)
-
+        self._bodies = (r_cm, v_cm, d, d_dot, r1, v1, r2, v2, gm1, gm2, m1, m2)
+        self.xdot, a_cm = self._state_derivative(rest1, rest2)
         self.constraint_position = 0.5 * (ca.dot(d, d) - self.length_expr**2)
         self.constraint_velocity = self._time_derivative(self.constraint_position)
         self.alg = self._time_derivative(self.constraint_velocity)
@@ -125,6 +109,7 @@ class TetherModel:
         slope = ca.jacobian(self.alg, tension)  # -|d|^2/(L m mu (1-mu)), never 0 for L > 0
         self.tension_expr = -ca.substitute(self.alg, tension, 0) / slope
         self.ode_expr = ca.substitute(self.xdot, tension, self.tension_expr)
+        self._central: tuple[ca.SX, ca.SX, ca.SX] | None = None
 
         tp = [self.t, self.x, self.params.symbol]
         names = ["t", "x", "p"]
@@ -177,10 +162,52 @@ class TetherModel:
                 ["t", "x", "dx", "p"], ["dE"],
             )
 
+    def central_equations(self) -> tuple[ca.SX, ca.SX, ca.SX]:
+        """(xdot, alg, ode) of the model's central-gravity twin: the same pair, tether and
+        length with every force but the central -GM r/|r|^3 left out (built on first use).
+
+        Its Jacobian is the Newton matrix of the SUNDIALS integrators
+        (:mod:`tether_ocp.integrators.oracle`): the forces left out change the gravity
+        gradient by ~1e-3 (J2) and less, which changes how fast Newton's iteration
+        converges, never what it converges to, and the Jacobian of fig07's DAE costs 856
+        instructions instead of 52 000 (its compilation 1.5 s instead of 12)."""
+        if self._central is None:
+            zero = ca.SX.zeros(3)
+            xdot = self._state_derivative(zero, zero)[0]
+            alg = self._time_derivative(self._time_derivative(self.constraint_position, xdot),
+                                        xdot)
+            tension = -ca.substitute(alg, self.z, 0) / ca.jacobian(alg, self.z)
+            self._central = (xdot, alg, ca.substitute(xdot, self.z, tension))
+        return self._central
+
     # ----------------------------------------------------------------- helpers
-    def _time_derivative(self, expr: ca.SX) -> ca.SX:
-        """Total time derivative of expr(t, x) along the DAE's xdot."""
-        return ca.jtimes(expr, self.x, self.xdot) + ca.jacobian(expr, self.t)
+    def _state_derivative(self, rest1: ca.SX, rest2: ca.SX) -> tuple[ca.SX, ca.SX]:
+        """(xdot, a_cm): the state derivative (a function of the tension z) and the centre of
+        mass's acceleration, for satellite accelerations -GM_k r_k/|r_k|^3 + rest_k."""
+        r_cm, v_cm, d, d_dot, r1, v1, r2, v2, gm1, gm2, m1, m2 = self._bodies
+        m = m1 + m2
+        a1 = point_mass_acceleration(gm1, r1) + rest1
+        a2 = point_mass_acceleration(gm2, r2) + rest2
+        if self.layout == "relative" and ca.is_equal(gm1, gm2, 2):
+            # a2 - a1 is ~1e-6 of either; its central part is formed without cancellation
+            central1, tidal = central_pair(gm1, r_cm, d, m2 / m)
+            relative_gravity = tidal + (rest2 - rest1)
+            a_cm = central1 + (m2 / m) * tidal + (m1 * rest1 + m2 * rest2) / m
+        else:
+            relative_gravity = a2 - a1
+            a_cm = (m1 * a1 + m2 * a2) / m
+        pull = self.z * d / self.length_expr  # tether force on m1, N
+        if self.layout == "relative":
+            # The centre-of-mass equation has no T (the tether is internal), and the
+            # relative one adds the tension to the small gravity difference only.
+            return ca.vertcat(v_cm, a_cm, d_dot,
+                              relative_gravity - pull * (1 / m1 + 1 / m2)), a_cm
+        return ca.vertcat(v1, a1 + pull / m1, v2, a2 - pull / m2), a_cm
+
+    def _time_derivative(self, expr: ca.SX, xdot: ca.SX | None = None) -> ca.SX:
+        """Total time derivative of expr(t, x) along ``xdot`` (default the DAE's)."""
+        return (ca.jtimes(expr, self.x, self.xdot if xdot is None else xdot)
+                + ca.jacobian(expr, self.t))
 
     @staticmethod
     def _split_accelerations(forces, r, v, t, p) -> tuple[ca.SX, ca.SX]:

@@ -34,7 +34,7 @@ from tether_ocp.model import TetherModel
 from tether_ocp.orbit import elements_to_state
 from tether_ocp.scenario import VALID_ON_SLACK, Scenario, ScenarioError
 from tether_ocp.environment.timescales import Epoch
-from tether_ocp.tension import tension_series
+from tether_ocp.tension import compiled_tension, tension_series
 from tether_ocp.trajectory import Trajectory
 
 SLACK_TIME_TOL_S = 1e-5
@@ -244,7 +244,7 @@ class Propagator:
                 self._steppers[n] = Stepper(model, settings, own, outputs=n)
                 self.builds.append(self._steppers[n].build_info)
         self._stepper = Stepper(model, settings, own)  # between outputs: slack, minimum tension
-        self.builds.append(self._stepper.build_info)
+        self.builds += [self._stepper.build_info, compiled_tension(model)[1]]
         self.build_s += time.perf_counter() - start
 
     def _correction_every(self) -> int:

@@ -23,7 +23,7 @@ import casadi as ca
 import numpy as np
 from scipy.optimize import minimize_scalar
 
-from tether_ocp.integrators.compiled import cached
+from tether_ocp.integrators.compiled import BuildInfo, cached
 
 if TYPE_CHECKING:
     from tether_ocp.model import TetherModel
@@ -63,24 +63,26 @@ class TensionMinimum:
 def tension_series(model: "TetherModel", t_s: np.ndarray, states: np.ndarray,
                    p: np.ndarray) -> np.ndarray:
     """The tension (n,), N, of the states (n, 12) at times t_s (s)."""
-    return np.asarray(_compiled_tension(model).map(len(t_s))(t_s, states.T, p)).ravel()
+    t_row = np.asarray(t_s, dtype=float).reshape(1, -1)  # inputs side by side: no map made
+    return np.asarray(compiled_tension(model)[0](t_row, states.T, p)).ravel()
 
 
-_COMPILED_TENSION: "weakref.WeakKeyDictionary[TetherModel, ca.Function]" = (
+_COMPILED_TENSION: "weakref.WeakKeyDictionary[TetherModel, tuple[ca.Function, BuildInfo]]" = (
     weakref.WeakKeyDictionary())
 
 
-def _compiled_tension(model: "TetherModel") -> ca.Function:
-    """``model.tension`` compiled and cached like the integrators, once per model object: a
-    sweep evaluates it at every output of every sample (fig07, 4321 outputs: 0.09 s in the
-    virtual machine, as long as the integration)."""
-    function = _COMPILED_TENSION.get(model)
-    if function is None:
-        inputs, names = [model.t, model.x, model.params.symbol], (["t", "x", "p"], ["T"])
-        function, _ = cached("tension", model.tension.serialize(), lambda jit: ca.Function(
-            "tension", inputs, [model.tension_expr], *names, jit))
-        _COMPILED_TENSION[model] = function
-    return function
+def compiled_tension(model: "TetherModel") -> tuple[ca.Function, BuildInfo]:
+    """``model.tension`` compiled and cached like the integrators, once per model object, and
+    how it came to be: a sweep evaluates it at every output of every sample (fig07, 4321
+    outputs: 0.09 s in the virtual machine, as long as the integration)."""
+    if model in _COMPILED_TENSION:  # this model's, made before in this process
+        function, info = _COMPILED_TENSION[model]
+        return function, BuildInfo(info.compiled, True if info.compiled else None, 0.0)
+    inputs, names = [model.t, model.x, model.params.symbol], (["t", "x", "p"], ["T"])
+    function, info = cached("tension", model.tension.serialize(), lambda jit: ca.Function(
+        "tension", inputs, [model.tension_expr], *names, jit))
+    _COMPILED_TENSION[model] = function, info
+    return function, info
 
 
 def minimum_tension(model: "TetherModel", p: np.ndarray, t_s: np.ndarray, states: np.ndarray,

@@ -106,23 +106,24 @@ class Trajectory:
         ``advance`` integrates between outputs (for the continuous minimum of the tension),
         ``tension_N`` (n,), N, if the caller has it already (the most costly of them);
         ``integrator`` the method that ran (default: the scenario's; it resolves "auto")."""
-        n = len(t_s)
-        xs = states.T
-        sats = np.asarray(model.to_satellites.map(n)(xs, p)).T
-        rel = np.asarray(model.to_relative.map(n)(xs, p)).T
+        # each Function called once on all outputs (its inputs stacked side by side):
+        # Function.map(n) costs 0.07-0.1 s to make with fig07's 380 parameters
+        xs, ts = states.T, np.asarray(t_s, dtype=float)[None, :]
+        sats = np.asarray(model.to_satellites(xs, p)).T
+        rel = np.asarray(model.to_relative(xs, p)).T
         r_cm, v_cm, d, d_dot = rel[:, 0:3], rel[:, 3:6], rel[:, 6:9], rel[:, 9:12]
         tension = (tension_series(model, t_s, states, p) if tension_N is None
                    else np.asarray(tension_N, dtype=float))
-        length = np.asarray(model.length.map(n)(t_s, p)[0]).ravel()
+        length = np.asarray(model.length(ts, p)[0]).ravel()
         length_error, rate_error = (np.asarray(e).ravel()
-                                    for e in model.constraint_errors.map(n)(t_s, xs, p))
+                                    for e in model.constraint_errors(ts, xs, p))
         alpha, beta = libration_angles(r_cm, v_cm, d)
         par = dict(zip(model.params.names, p))
         m1, m2 = par["m1_kg"], par["m2_kg"]
         m, m_red = m1 + m2, m1 * m2 / (m1 + m2)
         energy = None
         if model.energy is not None:
-            energy = np.asarray(model.energy.map(n)(t_s, xs, p)).ravel()
+            energy = np.asarray(model.energy(ts, xs, p)).ravel()
         momentum = m * np.cross(r_cm, v_cm) + m_red * np.cross(d, d_dot)
         prop = scenario.propagation
         if stopped_at_slack:

@@ -100,7 +100,6 @@ class SensitivityPropagator:
         self.cache_hit: bool | None = None
         self._integrators: tuple[GridIntegrator, Stepper, Stepper] | None = None
         self._gradient = _tension_gradient(self.model)
-        self._gradient_series = self._gradient.map(len(self.grid))
 
     def integrators(self, scaling: Scaling) -> tuple[GridIntegrator, Stepper, Stepper]:
         """(grid integrator with sensitivities, plain step, step with sensitivities) for the
@@ -126,7 +125,7 @@ class SensitivityPropagator:
         states, sensitivities = grid_run.sensitivities(x0, p, dx0, dp)
         steps = int(grid_run.stats["nsteps"])
         tension, t_x, t_p, _ = (np.asarray(v)
-                                for v in self._gradient_series(self.grid, states.T, p))
+                                for v in self._gradient(self.grid[None, :], states.T, p))
         tension = tension.ravel()
         derivatives = (np.einsum("nj,njk->nk", t_x.reshape(-1, 12), sensitivities)
                        + t_p.reshape(-1, p.size) @ dp)

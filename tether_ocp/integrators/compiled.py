@@ -1,11 +1,12 @@
 """Compiled C for the hot path, cached on disk.
 
-CasADi generates C for a Function (an integrator's DAE and its derivatives, the
-state correction), the system compiler builds it (``jit`` with the ``shell``
-compiler), and the compiled Function is saved with the binary embedded
-(``jit_serialize = "embed"``) under a key that hashes the symbolic model, the
-options and the CasADi version. The next run with the same model loads that file
-instead of compiling.
+CasADi generates C for a Function (a one-step integrator's loop, the tension, the state
+correction), the system compiler builds it (``jit`` with the ``shell`` compiler), and the
+compiled Function is saved with the binary embedded (``jit_serialize = "embed"``) under a
+key that hashes the symbolic model, the options and the CasADi version (:func:`cached`);
+or a set of Functions becomes a shared library loaded with ``casadi.external``
+(:func:`cached_library`: the oracle SUNDIALS integrators are made around). The next run
+with the same model loads that file instead of compiling.
 
 Environment:
     TETHER_OCP_COMPILE  "0" runs CasADi's virtual machine instead (no compiler needed);
@@ -20,12 +21,13 @@ import hashlib
 import os
 import platform
 import shutil
+import subprocess
 import tempfile
 import threading
 import time
 import warnings
 from collections import OrderedDict
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from functools import lru_cache
@@ -92,12 +94,7 @@ def cached(name: str, key_material: str, build: Callable[[dict], ca.Function],
     are the compiler's (a compiler that refuses them builds with ``COMPILER_FLAGS``).
     """
     start = time.perf_counter()
-    cc = compiler()
-    host = _host_processor() if cc is not None and "-march=native" in flags else ""
-    digest = hashlib.sha256("\n".join(
-        [key_material, ca.__version__, cc or "virtual machine", *flags, host]
-    ).encode()).hexdigest()[:20]
-    path = cache_dir() / f"{name}-{digest}.casadi"
+    cc, path = _entry(name, key_material, flags, ".casadi")
     if cc is None:  # the virtual machine: kept in the process only (a Taylor loop takes 0.3 s)
         if path not in _LOADED:
             _keep(path, build({}))
@@ -124,6 +121,61 @@ def cached(name: str, key_material: str, build: Callable[[dict], ca.Function],
         del function  # CasADi removes its scratch files while they still exist
     partial.replace(path)  # atomic: a concurrent reader sees the whole file or none
     return _load(path), BuildInfo(True, False, time.perf_counter() - start)
+
+
+def cached_library(name: str, key_material: str, build: Callable[[], Sequence[ca.Function]],
+                   flags: tuple[str, ...] = PORTABLE_FLAGS
+                   ) -> tuple[ca.Function | None, BuildInfo]:
+    """``casadi.external(name)`` of a shared library of ``build()``'s Functions, compiled
+    once and kept in the cache like :func:`cached`; (None, info) without a compiler (the
+    caller then runs the Functions themselves in the virtual machine).
+
+    The first Function is named ``name``; the others are what CasADi looks for beside an
+    external by name: ``jac_<name>`` (its Jacobian), ``fwd1_<name>`` (its forward
+    derivative), ...
+    A library is what a Function saved by :func:`cached` embeds, without the Function that
+    calls it: an IDAS integrator made around it for another grid or tolerance compiles
+    nothing.
+    """
+    start = time.perf_counter()
+    cc, path = _entry(name, key_material, flags, ".so")
+    if cc is None:
+        return None, BuildInfo(False, None, time.perf_counter() - start)
+    if path in _LOADED:
+        _LOADED.move_to_end(path)
+        return _LOADED[path], BuildInfo(True, True, time.perf_counter() - start)
+    hit = path.exists()
+    if not hit:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        partial = path.with_suffix(f".{os.getpid()}.tmp")
+        with tempfile.TemporaryDirectory(prefix="tether_ocp_cc_") as scratch:
+            generator = ca.CodeGenerator(f"{name}.c")
+            for function in build():
+                generator.add(function)
+            source = generator.generate(scratch + os.sep)
+            for attempt in (flags, COMPILER_FLAGS):
+                done = subprocess.run([cc, *attempt, "-fPIC", "-shared", source, "-o",
+                                       str(partial), "-lm"], capture_output=True, text=True)
+                if done.returncode == 0 or attempt == COMPILER_FLAGS:
+                    break
+            if done.returncode != 0:
+                raise RuntimeError(f"{cc} failed on {name}: {done.stderr.strip()[-2000:]}")
+        partial.replace(path)  # atomic: a concurrent reader sees the whole file or none
+    external = ca.external(name, str(path))
+    _keep(path, external)
+    return external, BuildInfo(True, hit, time.perf_counter() - start)
+
+
+def _entry(name: str, key_material: str, flags: tuple[str, ...], suffix: str
+           ) -> tuple[str | None, Path]:
+    """The compiler (None: the virtual machine) and the cache file of a Function whose
+    ``key_material`` determines it, compiled with ``flags``."""
+    cc = compiler()
+    host = _host_processor() if cc is not None and "-march=native" in flags else ""
+    digest = hashlib.sha256("\n".join(
+        [key_material, ca.__version__, cc or "virtual machine", *flags, host]
+    ).encode()).hexdigest()[:20]
+    return cc, cache_dir() / f"{name}-{digest}{suffix}"
 
 
 def _jit_options(cc: str, flags: tuple[str, ...]) -> dict:

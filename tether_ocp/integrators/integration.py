@@ -17,17 +17,21 @@ of its error test (``suppress_algebraic``), works on it in units of T0/rtol (see
 ``_tension_unit``) and computes consistent initial derivatives (``calc_ic``; CasADi
 otherwise starts it from xdot = 0 and tight tolerances fail at t = 0). The scales
 are parameters of the integrator, so a compiled integrator serves any initial state.
+IDAS and CVODES are made around the model's oracle, compiled once per model
+(:mod:`tether_ocp.integrators.oracle`), for any output grid and rtol; the one-step
+methods take both as inputs of their compiled loop.
 
 Forward sensitivities (IDAS and CVODES only): built with ``directions`` = k, the integrator
 carries k directional derivatives of the state along with it (CasADi's ``nfwd``: the
-sensitivity equations, formed by CasADi's AD of the same scaled DAE, are integrated as
-further states with the same steps); see :func:`_sensitivity_options`.
+sensitivity equations, formed from the oracle's exact forward derivative, are integrated
+as further states with the same steps); see :func:`_sensitivity_options`.
 """
 
 from __future__ import annotations
 
 import copy
 import math
+import time
 from dataclasses import dataclass
 from functools import lru_cache, partial
 from pathlib import Path
@@ -39,6 +43,7 @@ from tether_ocp.integrators.compiled import HOST_FLAGS, PORTABLE_FLAGS, BuildInf
 from tether_ocp.model import TetherModel
 from tether_ocp.integrators import runge_kutta, stepping
 from tether_ocp.integrators import taylor as taylor_module
+from tether_ocp.integrators.oracle import oracle
 from tether_ocp.integrators.runge_kutta import dop853, dop853_chunk
 from tether_ocp.integrators.stepping import ChunkedIntegrator
 from tether_ocp.integrators.taylor import (UnsupportedModelError, require_recurrences, taylor, taylor_chunk,
@@ -159,9 +164,8 @@ class GridIntegrator:
     def __init__(self, model: TetherModel, settings: IntegratorSettings,
                  grid: np.ndarray, scaling: Scaling, directions: int = 0):
         self.grid = np.asarray(grid, dtype=float)
-        self._integrator, self.build_info = _build(model, settings, scaling,
-                                                   list(self.grid[1:]), timed=False,
-                                                   directions=directions)
+        self._integrator, self.build_info = _build(model, settings, list(self.grid[1:]),
+                                                   directions)
         self._model, self._scaling, self._settings = model, scaling, settings
         self.stats: dict = {}
         if isinstance(self._integrator, ChunkedIntegrator):
@@ -189,7 +193,7 @@ class GridIntegrator:
         else:
             states = np.vstack([x0, _numeric(_advance, self._integrator, self._model,
                                              self._scaling, self._settings, ca.DM(x0),
-                                             ca.DM(p), (), 0.0).T])
+                                             ca.DM(p), (0.0, 1.0)).T])
         self.stats = self._integrator.stats()
         return states
 
@@ -201,7 +205,7 @@ class GridIntegrator:
         x0 = np.asarray(x0, dtype=float).ravel()
         states, derivatives = _sensitivities(
             lambda seeds: _advance(self._integrator, self._model, self._scaling,
-                                   self._settings, ca.DM(x0), ca.DM(p), (), 0.0, seeds),
+                                   self._settings, ca.DM(x0), ca.DM(p), (0.0, 1.0), seeds),
             x0, p, dx0, dp, self._scaling)
         self.stats = self._integrator.stats()
         return (np.vstack([x0, states]),
@@ -221,10 +225,10 @@ class Stepper:
     def __init__(self, model: TetherModel, settings: IntegratorSettings, scaling: Scaling,
                  outputs: int = 1, directions: int = 0):
         self._outputs = outputs
-        grid = [j / outputs for j in range(1, outputs + 1)]
-        self._integrator, self.build_info = _build(model, settings, scaling, grid, timed=True,
-                                                   directions=directions)
+        self._grid = [j / outputs for j in range(1, outputs + 1)]
+        self._integrator, self.build_info = _build(model, settings, self._grid, directions)
         self._model, self._scaling, self._settings = model, scaling, settings
+        self._differentiable: ca.Function | None = None
 
     def with_scaling(self, scaling: Scaling) -> "Stepper":
         """The same compiled step for the scales of another initial state: nothing is built."""
@@ -250,16 +254,21 @@ class Stepper:
             return _numeric(_advance_one_step, self._integrator, self._scaling, self._settings,
                             x0, p, t0, h / self._outputs, self._outputs, t0 + h)[1:]
         return _numeric(_advance, self._integrator, self._model, self._scaling,
-                        self._settings, ca.DM(x0), ca.DM(p), (t0, h), t0).T
+                        self._settings, ca.DM(x0), ca.DM(p), (t0, h)).T
 
     def symbolic(self, x0: ca.MX, p: ca.MX, t0: float, h: float) -> ca.MX:
-        """The state at t0 + h as an MX expression of x0 and p."""
+        """The state at t0 + h as an MX expression of x0 and p, differentiable: made around
+        the oracle with the exact forward derivative (the step's Newton matrix is an
+        approximation no derivative may use, see :mod:`tether_ocp.integrators.oracle`)."""
         if isinstance(self._integrator, ChunkedIntegrator):
             raise ValueError(f"{self._settings.method} integrates numerically only: CasADi "
                              "cannot differentiate through it; use integrator 'idas' or "
                              "'cvodes' for derivatives")
-        out = _advance(self._integrator, self._model, self._scaling, self._settings, x0, p,
-                       (t0, h), t0)
+        if self._differentiable is None:
+            self._differentiable = _build(self._model, self._settings, self._grid,
+                                          derivatives=True)[0]
+        out = _advance(self._differentiable, self._model, self._scaling, self._settings, x0, p,
+                       (t0, h))
         return out[:, -1]
 
     def sensitivities(self, x0: np.ndarray, p: np.ndarray, t0: float, h: float,
@@ -271,61 +280,43 @@ class Stepper:
             return x0, np.asarray(dx0, dtype=float).reshape(12, -1)
         states, derivatives = _sensitivities(
             lambda seeds: _advance(self._integrator, self._model, self._scaling,
-                                   self._settings, ca.DM(x0), ca.DM(p), (t0, h), t0, seeds),
+                                   self._settings, ca.DM(x0), ca.DM(p), (t0, h), seeds),
             x0, p, dx0, dp, self._scaling)
         return states[-1], derivatives[-1]
 
 
-def _build(model: TetherModel, settings: IntegratorSettings, scaling: Scaling,
-           out_grid: list[float], timed: bool, directions: int = 0
-           ) -> tuple[ca.Function, BuildInfo]:
-    """CasADi integrator on the scaled variables; if ``timed``, t = t0 + h tau, tau in [0, 1];
-    with ``directions`` forward sensitivities.
+def _build(model: TetherModel, settings: IntegratorSettings, grid: list[float],
+           directions: int = 0, derivatives: bool = False
+           ) -> tuple[ca.Function | ChunkedIntegrator, BuildInfo]:
+    """The integrator of ``settings`` on the scaled variables, outputs at the normalised
+    times ``grid`` (t = t0 + h tau), with ``directions`` forward sensitivities
+    (``derivatives``: differentiable, see :meth:`Stepper.symbolic`).
 
-    Compiled and cached (see :mod:`tether_ocp.integrators.compiled`) unless that is switched off.
+    IDAS and CVODES are made around the model's oracle, compiled once per model
+    (:mod:`tether_ocp.integrators.oracle`): a grid or rtol of its own compiles nothing.
     """
-    # The scales are parameters, not constants: one compiled model serves every
-    # initial state (Monte Carlo, sensitivities) without a rebuild.
-    scales = ca.SX.sym("scales", 14)  # 12 states, the tension unit, the constraint
-    s, tension_unit, constraint_scale = scales[:12], scales[12], scales[13]
-    y = ca.SX.sym("y", 12)
     if settings.method in ONE_STEP:
         if directions:
             raise ValueError(f"{settings.method} integrates numerically only: no forward "
                              "sensitivities; use integrator 'idas' or 'cvodes' for derivatives")
-        return _build_one_step(model, settings, scales, y)
-    zeta = ca.SX.sym("zeta")
-    p = ca.vertcat(model.params.symbol, scales)
-    if timed:
-        t0, h, tau = ca.SX.sym("t0"), ca.SX.sym("h"), ca.SX.sym("tau")
-        t_of, dt_dtau, p_all = t0 + h * tau, h, ca.vertcat(p, t0, h)
-    else:
-        tau = ca.SX.sym("t")
-        t_of, dt_dtau, p_all = tau, 1.0, p
-    old = ca.vertcat(model.t, model.x, model.z)
-    new = ca.vertcat(t_of, s * y, tension_unit * zeta)
-    opts = {"reltol": settings.rtol, "max_num_steps": settings.max_num_steps}
+        # The scales are parameters, not constants: one compiled model serves every
+        # initial state (Monte Carlo, sensitivities) without a rebuild.
+        return _build_one_step(model, settings, ca.SX.sym("scales", 14), ca.SX.sym("y", 12))
+    dae, info = oracle(model, settings.method, derivatives=derivatives or directions > 0)
+    opts = {"reltol": settings.rtol, "abstol": settings.rtol,
+            "max_num_steps": settings.max_num_steps}
     if settings.method == "idas":
-        # one substitution for both: the accelerations they share stay shared (two
-        # substitutions would copy them, doubling the residual and its Jacobian)
-        xdot, alg = ca.substitute([model.xdot, model.alg], [old], [new])
-        dae = {"x": y, "z": zeta, "p": p_all, "t": tau, "ode": dt_dtau * xdot / s,
-               "alg": alg * settings.rtol / constraint_scale}
-        opts.update({"abstol": settings.rtol, "suppress_algebraic": True, "calc_ic": True})
+        opts.update({"suppress_algebraic": True, "calc_ic": True})
     else:
-        dae = {"x": y, "p": p_all, "t": tau,
-               "ode": dt_dtau * ca.substitute(model.ode_expr, old[:13], new[:13]) / s}
-        opts.update({"abstol": settings.rtol, "linear_multistep_method": settings.cvodes_method,
+        opts.update({"linear_multistep_method": settings.cvodes_method,
                      "nonlinear_solver_iteration": "newton"})
     if directions:
         opts.update(_sensitivity_options(settings, directions))
-    name = f"tether_{settings.method}" + (f"_fwd{directions}" if directions else "")
-    solver = settings.method
-    model_text = ca.Function("dae", [dae[k] for k in dae if k not in ("ode", "alg")],
-                             [dae[k] for k in ("ode", "alg") if k in dae]).serialize()
-    key = "\n".join([solver, model_text, repr(out_grid), repr(sorted(opts.items()))])
-    return cached(name, key, lambda jit: ca.integrator(name, solver, dae, 0.0, out_grid,
-                                                        {**opts, **jit}))
+    start = time.perf_counter()
+    integrator = ca.integrator(f"tether_{settings.method}", settings.method, dae, 0.0, grid,
+                               opts)
+    return integrator, BuildInfo(info.compiled, info.cache_hit,
+                                 info.build_s + time.perf_counter() - start)
 
 
 def _build_one_step(model: TetherModel, settings: IntegratorSettings, scales: ca.SX,
@@ -470,19 +461,20 @@ def _advance_one_step(integrator: ChunkedIntegrator, scaling: Scaling,
 
 
 def _advance(integrator: ca.Function, model: TetherModel, scaling: Scaling,
-             settings: IntegratorSettings, x0, p, timing, t_start, seeds=None):
-    """Run the scaled integrator from the SI state x0 at t_start (DM or MX arguments).
+             settings: IntegratorSettings, x0, p, timing, seeds=None):
+    """Run the scaled integrator from the SI state x0 at t0 (DM or MX arguments).
 
-    ``timing`` is (t0, h) for a timed integrator, () for a grid one; ``seeds`` = (dx0, dp),
-    SI seed columns of an integrator with forward sensitivities (the scales and the timing
-    get none, and the algebraic tension's are found by IDAS's consistent initialisation).
+    ``timing`` is (t0, h): its time is t0 + h tau (a grid integrator's (0, 1)); ``seeds`` =
+    (dx0, dp), SI seed columns of an integrator with forward sensitivities (the scales and
+    the timing get none, and the algebraic tension's are found by IDAS's consistent
+    initialisation).
     """
     scales = ca.DM(scaling.states)
     unit = _tension_unit(scaling, settings)
-    fixed = ca.vertcat(scales, unit, scaling.constraint, *timing)
+    fixed = ca.vertcat(scales, unit, scaling.constraint / settings.rtol, *timing)
     args = {"x0": x0 / scales, "p": ca.vertcat(p, fixed)}
     if settings.method == "idas":
-        args["z0"] = model.tension(t_start, x0, p) / unit
+        args["z0"] = model.tension(timing[0], x0, p) / unit
     if seeds is not None:
         dx0, dp = seeds
         k = dx0.size2()

@@ -1,0 +1,118 @@
+"""The model's DAE as SUNDIALS sees it, compiled once per model: any grid, any tolerance.
+
+CasADi makes an IDAS or CVODES integrator around an *oracle*, the DAE as a Function, and
+compiles what it derives from it (the residual, its Jacobian) into that integrator, whose
+output grid and tolerances are fixed when it is made: a new output step or rtol was a new
+compilation (14-23 s for fig07). Here the oracle itself is compiled once per model, and an
+integrator made around it for another grid or tolerance compiles nothing (4 ms for fig07):
+
+* the residual on scaled variables y = x / s, zeta = T / T_unit, in a normalised time tau
+  with t = t0 + h tau, taking the state scales s, the tension unit T_unit and the
+  residual's unit as parameters (the last two carry rtol, see
+  :func:`tether_ocp.integrators.integration._tension_unit`), and t0, h;
+* the Jacobian of the Newton matrix, from the model's central-gravity twin
+  (:meth:`tether_ocp.model.TetherModel.central_equations`): an approximation that changes
+  only how fast Newton's iteration converges. Measured on fig07 over 12 h at rtol 3e-13
+  to 1e-11 against an exact Jacobian: the same number of Newton iterations per step
+  (1.25), no convergence failure, tension errors 0.6-1.2x (each path is a different draw
+  of IDAS's step sequence), and 4.9 ms of Jacobian evaluations instead of 13 ms;
+* for forward sensitivities, the exact forward derivative of the residual instead (from
+  which CasADi also forms the Newton matrix).
+
+Compiled (:func:`tether_ocp.integrators.compiled.cached_library`) the oracle is an
+external of a shared library holding the DAE and its ``jac_`` (``fwd1_``); in CasADi's
+virtual machine the same SX Functions, the Jacobian attached as ``custom_jacobian``, so
+that both take the same steps.
+"""
+
+from __future__ import annotations
+
+import weakref
+
+import casadi as ca
+
+from tether_ocp.integrators.compiled import BuildInfo, cached_library
+from tether_ocp.model import TetherModel
+
+EXTRA_PARAMETERS = 16
+"""Parameters of the oracle after the model's: the 12 state scales, the tension unit, the
+residual's unit, t0 and h."""
+
+_NAMES_IN, _NAMES_OUT = ["t", "x", "z", "p", "u"], ["ode", "alg", "quad", "zero"]
+_BUILT: "weakref.WeakKeyDictionary[TetherModel, dict]" = weakref.WeakKeyDictionary()
+
+
+def oracle(model: TetherModel, method: str, derivatives: bool = False
+           ) -> tuple[ca.Function, BuildInfo]:
+    """The DAE Function an integrator of ``method`` ("idas" or "cvodes") is made around:
+    (tau, y, zeta, P, u) -> (ode, alg, quad, zero) with P = (p, s, T_unit, residual unit,
+    t0, h) (see the module docstring). ``derivatives``: with the exact forward derivative
+    (forward sensitivities) rather than the approximate Newton matrix. Built (compiled, or
+    loaded from the cache) once per model object."""
+    built = _BUILT.setdefault(model, {})
+    if (method, derivatives) in built:  # this model's, made before in this process
+        function, info = built[(method, derivatives)]
+        return function, BuildInfo(info.compiled, True if info.compiled else None, 0.0)
+    name = f"tether_{method}" + ("_fwd" if derivatives else "")
+    dae = _dae(model, method, name, central=False)
+    if derivatives:
+        companions = [dae.forward(1)]
+    else:
+        companions = [_newton_jacobian(dae, _dae(model, method, "central", central=True))]
+    key = "\n".join(function.serialize() for function in (dae, *companions))
+    external, info = cached_library(name, key, lambda: [dae, *companions])
+    if external is None:  # the virtual machine: the same Functions
+        external = dae if derivatives else _with_jacobian(dae, companions[0])
+    built[(method, derivatives)] = (external, info)
+    return external, info
+
+
+def _dae(model: TetherModel, method: str, name: str, central: bool) -> ca.Function:
+    """The scaled DAE (IDAS) or ODE (CVODES) of ``model`` or of its central-gravity twin."""
+    scales = ca.SX.sym("scales", 12)
+    tension_unit, residual_unit, t0, h = (ca.SX.sym(name) for name in
+                                          ("tension_unit", "residual_unit", "t0", "h"))
+    tau, y, zeta, u = ca.SX.sym("tau"), ca.SX.sym("y", 12), ca.SX.sym("zeta"), ca.SX.sym("u", 0)
+    P = ca.vertcat(model.params.symbol, scales, tension_unit, residual_unit, t0, h)
+    old = ca.vertcat(model.t, model.x, model.z)
+    new = ca.vertcat(t0 + h * tau, scales * y, tension_unit * zeta)
+    xdot, alg, ode = model.central_equations() if central else (model.xdot, model.alg,
+                                                                 model.ode_expr)
+    if method == "idas":
+        # one substitution for both: the accelerations they share stay shared (two
+        # substitutions would copy them, doubling the residual)
+        xdot, alg = ca.substitute([xdot, alg], [old], [new])
+        outputs, z = [h * xdot / scales, alg / residual_unit], zeta
+    else:
+        outputs, z = [h * ca.substitute(ode, old[:13], new[:13]) / scales, ca.SX(0, 1)], ca.SX(0, 1)
+    return ca.Function(name, [tau, y, z, P, u], [*outputs, ca.SX(0, 1), ca.SX(0, 1)],
+                       _NAMES_IN, _NAMES_OUT)
+
+
+def _newton_jacobian(dae: ca.Function, central: ca.Function) -> ca.Function:
+    """``jac_<name>`` of ``dae`` in CasADi's form (the inputs, the outputs, then every output's block
+    with respect to every input), the central twin's derivatives in the blocks SUNDIALS's
+    Newton matrix takes (ode and alg with respect to x and z), structural zeros elsewhere."""
+    inputs = [ca.SX.sym(name, dae.sparsity_in(i)) for i, name in enumerate(_NAMES_IN)]
+    outputs = [ca.SX.sym(f"out_{name}", ca.Sparsity(dae.numel_out(i), 1))
+               for i, name in enumerate(_NAMES_OUT)]
+    values = central(*inputs)
+    blocks, names = [], []
+    for i, out in enumerate(_NAMES_OUT):
+        for j, arg in enumerate(_NAMES_IN):
+            newton = i < 2 and arg in ("x", "z")
+            blocks.append(ca.jacobian(values[i], inputs[j]) if newton
+                          else ca.SX(dae.numel_out(i), dae.numel_in(j)))
+            names.append(f"jac_{out}_{arg}")
+    return ca.Function(f"jac_{dae.name()}", inputs + outputs, blocks,
+                       _NAMES_IN + [f"out_{name}" for name in _NAMES_OUT], names)
+
+
+def _with_jacobian(dae: ca.Function, jacobian: ca.Function) -> ca.Function:
+    """An MX oracle calling ``dae``, whose derivatives CasADi takes from ``jacobian`` (the
+    virtual machine's counterpart of the compiled external; a custom Jacobian on the SX
+    oracle itself would be ignored, its derivatives formed from its expression)."""
+    inputs = [ca.MX.sym(name, dae.sparsity_in(i)) for i, name in enumerate(_NAMES_IN)]
+    inner = ca.Function(dae.name(), inputs, dae(*inputs), _NAMES_IN, _NAMES_OUT,
+                        {"custom_jacobian": jacobian, "jac_penalty": 0})
+    return ca.Function(f"{dae.name()}_oracle", inputs, inner(*inputs), _NAMES_IN, _NAMES_OUT)
