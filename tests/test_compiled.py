@@ -125,6 +125,10 @@ def test_state_correction_is_compiled_and_cached_too(compiling):
     assert len(list(compiling.glob("state_correction-*.casadi"))) == 1
     assert first.summary()["cache_hit"] is False and second.summary()["cache_hit"] is True
     assert second.summary()["length_error_max_m"] < 1e-13
+    # another initial state: its scales are parameters of the correction, not constants
+    other = tether_ocp.simulate(scenario.updated({"libration": {"alpha_deg": 15.0}}))
+    assert other.summary()["cache_hit"] is True
+    assert len(list(compiling.glob("state_correction-*.casadi"))) == 1
 
 
 def test_dop853_is_compiled_once_for_every_tolerance(compiling):

@@ -73,7 +73,12 @@ class StateCorrection:
                              + ", ".join(CORRECTION_METRICS))
         self.metric = metric
         self.amplification = max(1.0, float(np.max(scaling.states[6:9])) / scaling.tether_m)
+        # the scales are parameters: one compiled correction serves every initial state
+        self._scales = np.concatenate((scaling.states, [scaling.tether_m,
+                                                        scaling.tether_rate_m_s]))
         x, t, p = ca.SX.sym("x", 12), ca.SX.sym("t"), model.params.symbol
+        scales = ca.SX.sym("scales", 14)
+        states_scale, tether_m, tether_rate_m_s = scales[:12], scales[12], scales[13]
         satellites = model.to_satellites(x, p)
         to_satellites = ca.jacobian(satellites, x)  # constant: the layouts are linear maps
         sqrt_w = self._sqrt_weights(metric, satellites, model.params.symbols)
@@ -81,33 +86,34 @@ class StateCorrection:
         dx = ca.solve(to_satellites, eta / sqrt_w)
         x_new = x + dx
         f = ca.substitute(
-            ca.vertcat(2 * model.constraint_position / scaling.tether_m**2,
-                       model.constraint_velocity / (scaling.tether_m * scaling.tether_rate_m_s)),
+            ca.vertcat(2 * model.constraint_position / tether_m**2,
+                       model.constraint_velocity / (tether_m * tether_rate_m_s)),
             ca.vertcat(model.t, model.x), ca.vertcat(t, x_new),
         )
         jac = ca.jacobian(f, eta)
         row_norms = ca.substitute(ca.sqrt(ca.sum2(jac**2)), eta, ca.DM.zeros(12))
         kkt = ca.vertcat(eta + jac.T @ (lam / row_norms), f / row_norms)
         w = ca.vertcat(eta, lam)
-        newton_step = ca.Function("newton_step", [w, x, t, p],
+        newton_step = ca.Function("newton_step", [w, x, t, p, scales],
                                   [w - ca.solve(ca.jacobian(kkt, w), kkt)])
-        residual = ca.Function("residual", [eta, x, t, p], [ca.norm_inf(f)])
+        residual = ca.Function("residual", [eta, x, t, p, scales], [ca.norm_inf(f)])
         dx_of = ca.Function("dx", [eta, x, p], [dx])
         w_k = ca.DM.zeros(14)
         residuals, steps = [], []
         for _ in range(NEWTON_STEPS):
-            w_next = newton_step(w_k, x, t, p)
-            residuals.append(residual(w_next[:12], x, t, p))
+            w_next = newton_step(w_k, x, t, p, scales)
+            residuals.append(residual(w_next[:12], x, t, p, scales))
             moved = dx_of(w_next[:12], x, p) - dx_of(w_k[:12], x, p)
-            steps.append(ca.norm_inf(moved / ca.DM(scaling.states)))
+            steps.append(ca.norm_inf(moved / states_scale))
             w_k = w_next
         dx_final = dx_of(w_k[:12], x, p)
         outputs = [x + dx_final, dx_final, ca.horzcat(*residuals), ca.horzcat(*steps)]
-        names = (["x", "t", "p"], ["x_corrected", "dx", "residuals", "steps"])
-        key = ca.Function("state_correction", [x, t, p], outputs, *names).serialize()
+        inputs = [x, t, p, scales]
+        names = (["x", "t", "p", "scales"], ["x_corrected", "dx", "residuals", "steps"])
+        key = ca.Function("state_correction", inputs, outputs, *names).serialize()
         self.function, self.build_info = cached(
             "state_correction", key,
-            lambda jit: ca.Function("state_correction", [x, t, p], outputs, *names, jit))
+            lambda jit: ca.Function("state_correction", inputs, outputs, *names, jit))
 
     @staticmethod
     def _sqrt_weights(metric: str, satellites: ca.SX, p) -> ca.SX:
@@ -118,7 +124,8 @@ class StateCorrection:
 
     def __call__(self, x: np.ndarray, t: float, p: np.ndarray) -> tuple[np.ndarray, CorrectionInfo]:
         """Corrected state (12,) and what the correction did; raises CorrectionError."""
-        x_new, dx, residuals, steps = (np.asarray(v).ravel() for v in self.function(x, t, p))
+        x_new, dx, residuals, steps = (np.asarray(v).ravel()
+                                       for v in self.function(x, t, p, self._scales))
         tol = NEWTON_TOL * self.amplification
         converged = np.flatnonzero((residuals <= tol) & (steps <= tol))
         if not converged.size or not np.all(np.isfinite(x_new)):
@@ -132,7 +139,7 @@ class StateCorrection:
 
     def symbolic(self, x: ca.MX, t, p: ca.MX) -> ca.MX:
         """The corrected state as an expression of symbolic x and p (differentiable)."""
-        return self.function(x, t, p)[0]
+        return self.function(x, t, p, self._scales)[0]
 
 
 def propagate_corrected(

@@ -190,9 +190,8 @@ class Propagator:
 
     :func:`simulate` is one run; a Monte Carlo worker keeps one for all its samples. The
     compiled integrators take each run's state scales as parameters, so another initial
-    state or parameter vector rebuilds nothing (the state correction's scales, compiled in,
-    are those of the scenario's own initial state). The integrators are built on the first
-    run.
+    state or parameter vector rebuilds nothing (the state correction keeps the scales of the
+    scenario's own initial state). The integrators are built on the first run.
 
     Parameters
     ----------
