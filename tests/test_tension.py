@@ -65,3 +65,25 @@ def test_a_slack_tether_has_no_positive_minimum():
     carried = tether_ocp.simulate(_load("slack_retrograde_alphadot"), on_slack="continue")
     assert carried.tension_minimum.tension_N <= carried.tension_N.min() < 0
     assert carried.summary()["tension_min_N"] == carried.tension_minimum.tension_N
+
+
+@pytest.mark.parametrize("f, a, b", [
+    (lambda t: (t - 0.3) ** 2, 0.0, 1.0),
+    (lambda t: np.cos(3.0 * t) + 0.1 * t, 0.0, 4.0),
+    (lambda t: abs(t - 2.5e3), 0.0, 1e4),  # a kink: golden sections
+    (lambda t: -t, 0.0, 10.0),  # the minimum at the end
+    (lambda t: 1.0, 5.0, 6.0),
+])
+def test_the_bounded_minimum_takes_scipys_steps(f, a, b):
+    """The minimum is SciPy's minimize_scalar(method="bounded") (not imported by a run):
+    the same points, so the same answer to the last bit."""
+    from scipy.optimize import minimize_scalar
+
+    from tether_ocp.tension import MINIMUM_TIME_TOL_S, _bounded_minimum
+
+    ours, theirs = [], []
+    x, fx = _bounded_minimum(lambda t: ours.append(t) or f(t), a, b, MINIMUM_TIME_TOL_S)
+    result = minimize_scalar(lambda t: theirs.append(float(t)) or f(t), bounds=(a, b),
+                             method="bounded", options={"xatol": MINIMUM_TIME_TOL_S})
+    assert ours == theirs
+    assert (x, fx) == (float(result.x), float(result.fun))

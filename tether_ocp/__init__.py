@@ -8,11 +8,8 @@ Quick use::
     print(trajectory.summary())
 """
 
-from tether_ocp.analysis.envelope import Envelope, safe_envelope
-from tether_ocp.analysis.sensitivity import TensionSensitivity, tension_sensitivity
-from tether_ocp.analysis.sweep import SweepResult, run_sweep
-from tether_ocp.deployment.profile import KnotProfile, read_profile
-from tether_ocp.deployment.solve import DeploymentResult, optimize_deployment
+import importlib
+
 from tether_ocp.integrators.integration import IntegrationError
 from tether_ocp.model import TetherModel
 from tether_ocp.scenario import Scenario, ScenarioError, load_scenario, scenario_from_dict
@@ -47,3 +44,26 @@ __all__ = [
     "simulate",
     "tension_sensitivity",
 ]
+
+_LAZY = {  # the studies' wings, imported on first use (scipy.optimize alone costs 0.2-0.45 s)
+    "Envelope": "tether_ocp.analysis.envelope", "safe_envelope": "tether_ocp.analysis.envelope",
+    "TensionSensitivity": "tether_ocp.analysis.sensitivity",
+    "tension_sensitivity": "tether_ocp.analysis.sensitivity",
+    "SweepResult": "tether_ocp.analysis.sweep", "run_sweep": "tether_ocp.analysis.sweep",
+    "KnotProfile": "tether_ocp.deployment.profile", "read_profile": "tether_ocp.deployment.profile",
+    "DeploymentResult": "tether_ocp.deployment.solve",
+    "optimize_deployment": "tether_ocp.deployment.solve",
+}
+
+
+def __getattr__(name: str) -> object:
+    """A study's name (:data:`_LAZY`), imported on first use."""
+    if name not in _LAZY:
+        raise AttributeError(f"module 'tether_ocp' has no attribute {name!r}")
+    value = getattr(importlib.import_module(_LAZY[name]), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))

@@ -34,10 +34,8 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from tether_ocp.analysis.envelope import PLANES
-from tether_ocp.analysis.executors import ExecutorError
 from tether_ocp.analysis.sensitivity import (DEFAULT_DERIVATIVE_INTEGRATOR, DEFAULT_WRT,
                                              DERIVATIVE_INTEGRATORS)
-from tether_ocp.analysis.sweep import SweepError
 from tether_ocp.correction import CORRECTION_METRICS, CorrectionError
 from tether_ocp.deployment.profile import PROFILE_COLUMNS
 from tether_ocp.deployment.verification import TRAJECTORY_COLUMNS
@@ -47,8 +45,17 @@ from tether_ocp.simulation import SlackTetherError, compare_correction, simulate
 
 EXIT_OK, EXIT_ERROR, EXIT_SLACK, EXIT_VIOLATED, EXIT_INTERRUPTED = 0, 1, 3, 4, 130
 OUTPUT_SUFFIXES = (".csv", ".nc")
-_USER_ERRORS = (ScenarioError, SlackTetherError, IntegrationError, CorrectionError, SweepError,
-                ExecutorError)
+_USER_ERRORS = (ScenarioError, SlackTetherError, IntegrationError, CorrectionError)
+
+
+def _user_errors() -> tuple[type[Exception], ...]:
+    """The errors reported as a message (exit status 1), the sweep's among them: imported
+    when an error is raised, not by every run (the sweep's executors import multiprocessing
+    and concurrent.futures, 12 ms)."""
+    from tether_ocp.analysis.executors import ExecutorError
+    from tether_ocp.analysis.sweep import SweepError
+
+    return (*_USER_ERRORS, SweepError, ExecutorError)
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -185,7 +192,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             return {"run": _run, "correction": _correction, "deploy": _deploy,
                     "sensitivity": _sensitivity, "envelope": _envelope, "sweep": _sweep,
                     "gallery": _gallery}[args.command](args)
-        except _USER_ERRORS as err:
+        except _user_errors() as err:  # evaluated when an exception is raised
             return _fail(str(err))
 
 

@@ -15,7 +15,6 @@ from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
-from scipy.optimize import brentq
 
 from tether_ocp.correction import StateCorrection
 from tether_ocp.environment.atmosphere import atmosphere_model
@@ -426,6 +425,8 @@ def _locate_zero(model, stepper, grid, states, p, k) -> tuple[float, np.ndarray]
 
     def tension_after(h: float) -> float:
         return float(model.tension(t_k + h, stepper(x_k, p, t_k, h), p))
+
+    from scipy.optimize import brentq  # 0.2-0.45 s to import: only when a tether goes slack
 
     span = grid[k + 1] - t_k
     if tension_after(span) > 0:  # restarted run disagrees at round-off: take the grid value

@@ -14,6 +14,7 @@ minimisation of T(t) evaluated on restarted integrations from the output before 
 
 from __future__ import annotations
 
+import math
 import weakref
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -21,7 +22,6 @@ from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
-from scipy.optimize import minimize_scalar
 
 from tether_ocp.integrators.compiled import BuildInfo, cached
 
@@ -146,8 +146,55 @@ def _refine(model, p, t_s, states, advance, k) -> TensionMinimum:
     def tension_at(t: float) -> float:
         return float(model.tension(t, advance(x0, p, t0, t - t0), p))
 
-    result = minimize_scalar(tension_at, bounds=(t0, end), method="bounded",
-                             options={"xatol": MINIMUM_TIME_TOL_S})
-    t_min = float(result.x)
-    return TensionMinimum(t_min, float(result.fun), np.asarray(advance(x0, p, t0, t_min - t0)),
-                          start)
+    t_min, tension = _bounded_minimum(tension_at, t0, end, MINIMUM_TIME_TOL_S)
+    return TensionMinimum(t_min, tension, np.asarray(advance(x0, p, t0, t_min - t0)), start)
+
+
+_GOLDEN = 0.5 * (3.0 - math.sqrt(5.0))
+_SQRT_EPS = math.sqrt(2.2e-16)  # SciPy's (not quite the machine epsilon's)
+
+
+def _bounded_minimum(f: Callable[[float], float], a: float, b: float, xatol: float
+                     ) -> tuple[float, float]:
+    """(x, f(x)): a local minimum of f on [a, b] to about ``xatol``, by Brent's method
+    (golden sections, and parabolic steps where the parabola through the three best points
+    can be trusted; Brent, *Algorithms for Minimization without Derivatives*, 1973, ch. 5).
+
+    The steps of SciPy's ``minimize_scalar(method="bounded")``, point for point
+    (``tests/test_tension.py``), without importing scipy.optimize (0.2-0.8 s here, more
+    than a warm run of fig07 itself).
+    """
+    x = w = v = a + _GOLDEN * (b - a)
+    fx = fw = fv = f(x)
+    d = e = 0.0
+    while True:
+        middle = 0.5 * (a + b)
+        tol = _SQRT_EPS * abs(x) + xatol / 3.0
+        if abs(x - middle) <= 2.0 * tol - 0.5 * (b - a):
+            return x, fx
+        parabolic = False
+        if abs(e) > tol:
+            r = (x - w) * (fx - fv)
+            q = (x - v) * (fx - fw)
+            p = (x - v) * q - (x - w) * r
+            q = 2.0 * (q - r)
+            p, q = (-p, q) if q > 0.0 else (p, -q)
+            if abs(p) < abs(0.5 * q * e) and q * (a - x) < p < q * (b - x):
+                e, d = d, p / q
+                parabolic = True
+                if (x + d) - a < 2.0 * tol or b - (x + d) < 2.0 * tol:
+                    d = tol if x <= middle else -tol
+        if not parabolic:
+            e = (b if x < middle else a) - x
+            d = _GOLDEN * e
+        u = x + (d if abs(d) >= tol else (tol if d >= 0.0 else -tol))
+        fu = f(u)
+        if fu <= fx:
+            a, b = (a, x) if u < x else (x, b)
+            v, fv, w, fw, x, fx = w, fw, x, fx, u, fu
+        else:
+            a, b = (u, b) if u < x else (a, u)
+            if fu <= fw or w == x:
+                v, fv, w, fw = w, fw, u, fu
+            elif fu <= fv or v in (x, w):
+                v, fv = u, fu

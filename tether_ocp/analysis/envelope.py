@@ -28,8 +28,6 @@ from os import PathLike
 from typing import Any
 
 import numpy as np
-from scipy.optimize import brentq
-from tqdm import tqdm
 
 from tether_ocp.analysis.sensitivity import DEFAULT_DERIVATIVE_INTEGRATOR, SensitivityPropagator
 from tether_ocp.analysis.values import StudyValues
@@ -170,6 +168,8 @@ def safe_envelope(scenario: Scenario, plane: str = "angles", *, margin_N: float 
             return run.minimum.tension_N - margin_N, float(run.minimum_derivatives[0])
         return f
 
+    from tqdm import tqdm  # imported by the study, not by every command line run
+
     angles = 360.0 * np.arange(directions) / directions
     limits = []
     for angle in tqdm(angles, desc=f"envelope ({plane})", unit="direction", file=sys.stderr,
@@ -230,6 +230,8 @@ def _lowest(f: Ray, low: float, high: float) -> tuple[float, float, float] | Non
         if value <= 0.0:
             raise _Crossed((m, value, derivative))
         return derivative
+
+    from scipy.optimize import brentq  # 0.2-0.45 s to import: by the study only
 
     try:
         brentq(slope, low, high, xtol=1e-6 * (high - low))

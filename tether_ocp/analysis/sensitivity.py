@@ -30,7 +30,6 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
-from scipy.optimize import brentq
 
 from tether_ocp.tables import write_csv, write_netcdf
 from tether_ocp.analysis.values import LIBRATION_VALUES, StudyValues
@@ -144,6 +143,8 @@ class SensitivityPropagator:
         """The time (s) at which the minimum is differentiated: the zero of dT/dt within
         10 MINIMUM_TIME_TOL_S of the minimum's time, or the end of the horizon the minimum
         lies at; the minimum's own time where dT/dt shows neither (a kink, round-off)."""
+        from scipy.optimize import brentq  # 0.2-0.45 s to import: by the study only
+
         t0 = float(self.grid[minimum.start])  # x_start's time, not after the horizon's start
         low = max(minimum.t_s - 10 * MINIMUM_TIME_TOL_S, t0)
         high = min(minimum.t_s + 10 * MINIMUM_TIME_TOL_S, float(self.grid[-1]))

@@ -32,7 +32,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from tqdm import tqdm
 
 from tether_ocp.analysis.executors import LocalExecutor
 from tether_ocp.analysis.uncertainty import draw
@@ -222,6 +221,8 @@ def run_sweep(scenario: Scenario, *, out: str | os.PathLike | None = None,
     finished = table.resume() if table is not None else {}
     todo = [k for k in range(uncertainty.samples) if k not in finished]
     results = dict(finished)
+    from tqdm import tqdm  # imported by the study, not by every command line run
+
     bar = tqdm(total=uncertainty.samples, initial=len(finished), unit="sample", file=sys.stderr,
                disable=not progress, desc=scenario.name)
     try:

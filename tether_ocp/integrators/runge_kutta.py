@@ -18,7 +18,6 @@ from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
-from scipy.integrate import DOP853 as _SCIPY_DOP853
 
 from tether_ocp.integrators.stepping import HEAD, ChunkedIntegrator, chunk_function, output_needed
 
@@ -44,7 +43,8 @@ class Tableau:
 
     @classmethod
     def dop853(cls) -> "Tableau":
-        s = _SCIPY_DOP853
+        from scipy.integrate import DOP853 as s  # read when a loop is built, not on a run
+
         n = s.n_stages
         return cls(*(np.asarray(v) for v in (s.C[:n], s.A[:n, :n], s.B, s.E5, s.E3,
                                              s.C_EXTRA, s.A_EXTRA, s.D)))
