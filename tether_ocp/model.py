@@ -39,11 +39,18 @@ class TetherModel:
     environment : the parametrised environment models the forces use (ephemeris, Earth
         orientation): their tabulated data join the parameters, so that the model's
         expressions do not depend on the span and epoch they were made for.
+    core : this model's :attr:`core` from an earlier build (e.g. loaded from the cache,
+        :mod:`tether_ocp.model_cache`): the expressions are derived from it instead of
+        being built from the forces (fig07's build_model 0.04 s instead of 0.125 s).
 
     Attributes
     ----------
     t, x, z : SX symbols for time (s), the 12 differential states and the tension (N).
     params : the declared parameters and their symbol vector ``params.symbol``.
+    core : the model as one Function (t, x, z, p, y) -> (xdot, alg, a_cm, 1/2 (d.d - L^2),
+        L, the satellites' states, the relative states, the state of the relative y, the
+        central twin's xdot and alg, the energy or nothing): everything else is derived
+        from it, whether it was just built or loaded.
     xdot : state derivative as a function of (t, x, z, p).
     alg : acceleration-level constraint residual (m^2/s^2), linear in z.
     tension_expr : T solved from ``alg`` = 0, a function of (t, x, p).
@@ -61,36 +68,45 @@ class TetherModel:
         length: LengthProfile,
         layout: str = "relative",
         environment: Sequence = (),
+        core: ca.Function | None = None,
     ):
         if layout not in LAYOUTS:
             raise ValueError(f"unknown layout {layout!r}; valid: {', '.join(LAYOUTS)}")
         self.layout = layout
         self.forces1 = tuple(forces1)
         self.forces2 = tuple(forces2)
-        masses = (
-            Parameter("m1_kg", float(m1_kg), "kg", "mass of satellite 1 (below at equilibrium)"),
-            Parameter("m2_kg", float(m2_kg), "kg", "mass of satellite 2 (above at equilibrium)"),
-        )
-        declared = [*masses, *length.parameters]
-        for force in (*self.forces1, *self.forces2):
-            declared.extend(force.parameters)
-        symbols = {}
-        for part in environment:
-            declared.extend(part.parameters)
-            symbols.update(part.symbols)
-        self.params = ParameterSet(declared, symbols)
-        p = self.params.symbols
-
+        self.params = ParameterSet(*declarations(m1_kg, m2_kg, self.forces1, self.forces2,
+                                                 length, environment))
         self.t = ca.SX.sym("t")
         self.x = ca.SX.sym("x", 12)
         self.z = ca.SX.sym("T")
-        t, x, tension = self.t, self.x, self.z
+        self.central_forces_only = all(
+            getattr(force, "central", False) for force in (*self.forces1, *self.forces2)
+        )
+        self.core = self._build_core(length) if core is None else core
+        self._derive()
+
+    def central_equations(self) -> tuple[ca.SX, ca.SX, ca.SX]:
+        """(xdot, alg, ode) of the model's central-gravity twin: the same pair, tether and
+        length with every force but the central -GM r/|r|^3 left out.
+
+        Its Jacobian is the Newton matrix of the SUNDIALS integrators
+        (:mod:`tether_ocp.integrators.oracle`): the forces left out change the gravity
+        gradient by ~1e-3 (J2) and less, which changes how fast Newton's iteration
+        converges, never what it converges to, and the Jacobian of fig07's DAE costs 856
+        instructions instead of 52 000 (its compilation 1.5 s instead of 12)."""
+        xdot, alg = self._central
+        tension = -ca.substitute(alg, self.z, 0) / ca.jacobian(alg, self.z)
+        return xdot, alg, ca.substitute(xdot, self.z, tension)
+
+    # ----------------------------------------------------------------- helpers
+    def _build_core(self, length: LengthProfile) -> ca.Function:
+        """:attr:`core` from the forces and the length profile."""
+        t, x, z, p = self.t, self.x, self.z, self.params.symbols
         m1, m2 = p["m1_kg"], p["m2_kg"]
         m = m1 + m2
-
-        self.length_expr = length.length(t, p)
-        length_rate = ca.jacobian(self.length_expr, t)
-        if layout == "relative":
+        length_expr = length.length(t, p)
+        if self.layout == "relative":
             # the centre of mass and the tether vector are states: no cancellation
             r_cm, v_cm, d, d_dot = x[0:3], x[3:6], x[6:9], x[9:12]
             r1, v1, r2, v2 = _relative_to_satellites(x, m2 / m)
@@ -100,16 +116,45 @@ class TetherModel:
             d, d_dot = r2 - r1, v2 - v1
         gm1, rest1 = self._split_accelerations(self.forces1, r1, v1, t, p)
         gm2, rest2 = self._split_accelerations(self.forces2, r2, v2, t, p)
-        self._bodies = (r_cm, v_cm, d, d_dot, r1, v1, r2, v2, gm1, gm2, m1, m2)
-        self.xdot, a_cm = self._state_derivative(rest1, rest2)
-        self.constraint_position = 0.5 * (ca.dot(d, d) - self.length_expr**2)
+        bodies = (r_cm, v_cm, d, d_dot, r1, v1, r2, v2, gm1, gm2, m1, m2, length_expr)
+        constraint_position = 0.5 * (ca.dot(d, d) - length_expr**2)
+        xdot, a_cm = self._state_derivative(bodies, rest1, rest2)
+        zero = ca.SX.zeros(3)
+        central_xdot = self._state_derivative(bodies, zero, zero)[0]
+        algebraic = [self._time_derivative(self._time_derivative(constraint_position, rate),
+                                           rate) for rate in (xdot, central_xdot)]
+        potentials = [self._potential(self.forces1, r1, t, p),
+                      self._potential(self.forces2, r2, t, p)]
+        energy = ca.SX(0, 1)
+        if all(u is not None for u in potentials) and not ca.depends_on(length_expr, t):
+            energy = (0.5 * m * ca.dot(v_cm, v_cm) + 0.5 * (m1 * m2 / m) * ca.dot(d_dot, d_dot)
+                      + m1 * potentials[0] + m2 * potentials[1])
+        y = ca.SX.sym("y", 12)  # read as (r_cm, v_cm, d, d')
+        from_relative = (y if self.layout == "relative"
+                         else ca.vertcat(*_relative_to_satellites(y, m2 / m)))
+        return ca.Function(
+            "tether_model", [t, x, z, self.params.symbol, y],
+            [xdot, algebraic[0], a_cm, constraint_position, length_expr,
+             ca.vertcat(r1, v1, r2, v2), ca.vertcat(r_cm, v_cm, d, d_dot), from_relative,
+             central_xdot, algebraic[1], energy],
+            ["t", "x", "z", "p", "y"],
+            ["xdot", "alg", "a_cm", "constraint_position", "L", "satellites", "relative",
+             "from_relative", "central_xdot", "central_alg", "energy"])
+
+    def _derive(self) -> None:
+        """The expressions and Functions of the model, from :attr:`core`."""
+        t, x, tension, p = self.t, self.x, self.z, self.params.symbol
+        y = ca.SX.sym("y", 12)
+        (self.xdot, self.alg, a_cm, self.constraint_position, self.length_expr, satellites,
+         relative, from_relative, central_xdot, central_alg, energy) = self.core(
+            t, x, tension, p, y)
+        self._central = (central_xdot, central_alg)
+        length_rate = ca.jacobian(self.length_expr, t)
         self.constraint_velocity = self._time_derivative(self.constraint_position)
-        self.alg = self._time_derivative(self.constraint_velocity)
 
         slope = ca.jacobian(self.alg, tension)  # -|d|^2/(L m mu (1-mu)), never 0 for L > 0
         self.tension_expr = -ca.substitute(self.alg, tension, 0) / slope
         self.ode_expr = ca.substitute(self.xdot, tension, self.tension_expr)
-        self._central: tuple[ca.SX, ca.SX, ca.SX] | None = None
 
         tp = [self.t, self.x, self.params.symbol]
         names = ["t", "x", "p"]
@@ -122,39 +167,21 @@ class TetherModel:
         )
         self.constraint_errors = ca.Function(
             "constraint_errors", tp,
-            [ca.norm_2(d) - self.length_expr,
+            [ca.norm_2(relative[6:9]) - self.length_expr,
              self.constraint_velocity / self.length_expr],
             names, ["length_error", "rate_error"],
         )
         xp, xn = [self.x, self.params.symbol], ["x", "p"]
-        self.to_satellites = ca.Function(
-            "to_satellites", xp, [ca.vertcat(r1, v1, r2, v2)], xn, ["s"]
-        )
-        self.to_relative = ca.Function(
-            "to_relative", xp,
-            [ca.vertcat(r_cm, v_cm, d, d_dot)],
-            xn, ["y"],
-        )
-        y = self.x  # read as (r_cm, v_cm, d, d')
-        self.from_relative = ca.Function(
-            "from_relative", xp,
-            [y if layout == "relative" else ca.vertcat(*_relative_to_satellites(y, m2 / m))],
-            ["y", "p"], ["x"],
-        )
+        self.to_satellites = ca.Function("to_satellites", xp, [satellites], xn, ["s"])
+        self.to_relative = ca.Function("to_relative", xp, [relative], xn, ["y"])
+        self.from_relative = ca.Function("from_relative", [y, self.params.symbol],
+                                         [from_relative], ["y", "p"], ["x"])
         self.cm_acceleration = ca.Function(
             "cm_acceleration", tp, [a_cm], names, ["a_cm"]
         )
-        potentials = [self._potential(self.forces1, r1, t, p), self._potential(self.forces2, r2, t, p)]
-        self.central_forces_only = all(
-            getattr(force, "central", False) for force in (*self.forces1, *self.forces2)
-        )
-        self.conservative = all(u is not None for u in potentials) and not ca.depends_on(
-            self.length_expr, t
-        )
+        self.conservative = energy.numel() > 0
         self.energy = self.energy_change = None
         if self.conservative:
-            energy = (0.5 * m * ca.dot(v_cm, v_cm) + 0.5 * (m1 * m2 / m) * ca.dot(d_dot, d_dot)
-                      + m1 * potentials[0] + m2 * potentials[1])
             dx = ca.SX.sym("dx", 12)
             self.energy = ca.Function("energy", tp, [energy], names, ["E"])
             self.energy_change = ca.Function(  # first order, for small changes dx
@@ -162,29 +189,11 @@ class TetherModel:
                 ["t", "x", "dx", "p"], ["dE"],
             )
 
-    def central_equations(self) -> tuple[ca.SX, ca.SX, ca.SX]:
-        """(xdot, alg, ode) of the model's central-gravity twin: the same pair, tether and
-        length with every force but the central -GM r/|r|^3 left out (built on first use).
-
-        Its Jacobian is the Newton matrix of the SUNDIALS integrators
-        (:mod:`tether_ocp.integrators.oracle`): the forces left out change the gravity
-        gradient by ~1e-3 (J2) and less, which changes how fast Newton's iteration
-        converges, never what it converges to, and the Jacobian of fig07's DAE costs 856
-        instructions instead of 52 000 (its compilation 1.5 s instead of 12)."""
-        if self._central is None:
-            zero = ca.SX.zeros(3)
-            xdot = self._state_derivative(zero, zero)[0]
-            alg = self._time_derivative(self._time_derivative(self.constraint_position, xdot),
-                                        xdot)
-            tension = -ca.substitute(alg, self.z, 0) / ca.jacobian(alg, self.z)
-            self._central = (xdot, alg, ca.substitute(xdot, self.z, tension))
-        return self._central
-
-    # ----------------------------------------------------------------- helpers
-    def _state_derivative(self, rest1: ca.SX, rest2: ca.SX) -> tuple[ca.SX, ca.SX]:
+    def _state_derivative(self, bodies: tuple, rest1: ca.SX, rest2: ca.SX
+                          ) -> tuple[ca.SX, ca.SX]:
         """(xdot, a_cm): the state derivative (a function of the tension z) and the centre of
         mass's acceleration, for satellite accelerations -GM_k r_k/|r_k|^3 + rest_k."""
-        r_cm, v_cm, d, d_dot, r1, v1, r2, v2, gm1, gm2, m1, m2 = self._bodies
+        r_cm, v_cm, d, d_dot, r1, v1, r2, v2, gm1, gm2, m1, m2, length_expr = bodies
         m = m1 + m2
         a1 = point_mass_acceleration(gm1, r1) + rest1
         a2 = point_mass_acceleration(gm2, r2) + rest2
@@ -196,7 +205,7 @@ class TetherModel:
         else:
             relative_gravity = a2 - a1
             a_cm = (m1 * a1 + m2 * a2) / m
-        pull = self.z * d / self.length_expr  # tether force on m1, N
+        pull = self.z * d / length_expr  # tether force on m1, N
         if self.layout == "relative":
             # The centre-of-mass equation has no T (the tether is internal), and the
             # relative one adds the tension to the small gravity difference only.
@@ -230,6 +239,25 @@ class TetherModel:
                 return None
             total += u
         return total
+
+
+def declarations(m1_kg: float, m2_kg: float, forces1: Sequence[Force], forces2: Sequence[Force],
+                 length: LengthProfile, environment: Sequence = ()
+                 ) -> tuple[list[Parameter], dict[str, ca.SX]]:
+    """The parameters a :class:`TetherModel` of these parts declares, in its order, and the
+    symbols the environment's expressions hold already (nothing symbolic is built)."""
+    declared = [
+        Parameter("m1_kg", float(m1_kg), "kg", "mass of satellite 1 (below at equilibrium)"),
+        Parameter("m2_kg", float(m2_kg), "kg", "mass of satellite 2 (above at equilibrium)"),
+        *length.parameters,
+    ]
+    for force in (*forces1, *forces2):
+        declared.extend(force.parameters)
+    symbols = {}
+    for part in environment:
+        declared.extend(part.parameters)
+        symbols.update(part.symbols)
+    return declared, symbols
 
 
 def _relative_to_satellites(y, mu):

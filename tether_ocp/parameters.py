@@ -55,12 +55,10 @@ class ParameterSet:
             unique[par.name] = par
         self.parameters: tuple[Parameter, ...] = tuple(unique.values())
         given = dict(symbols or {})
-        fresh = ca.SX.sym("p", len(self.parameters))
+        fresh = ca.vertsplit(ca.SX.sym("p", len(self.parameters)), 1)  # one call, not one each
         self.symbol = ca.vertcat(ca.SX(0, 1), *[given.get(par.name, fresh[i])
                                              for i, par in enumerate(self.parameters)])
-        self.symbols: dict[str, ca.SX] = {
-            par.name: self.symbol[i] for i, par in enumerate(self.parameters)
-        }
+        self.symbols: dict[str, ca.SX] = dict(zip(self.names, ca.vertsplit(self.symbol, 1)))
 
     @property
     def names(self) -> tuple[str, ...]:

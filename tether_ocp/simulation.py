@@ -29,7 +29,8 @@ from tether_ocp.integrators.integration import (AUTO, GridIntegrator, Integrator
                                                 auto_method, check_supported)
 from tether_ocp.length import ConstantLength, LengthProfile
 from tether_ocp.libration import tether_vector
-from tether_ocp.model import TetherModel
+from tether_ocp.model import TetherModel, declarations
+from tether_ocp.model_cache import cached_model, structure_key
 from tether_ocp.orbit import elements_to_state
 from tether_ocp.scenario import VALID_ON_SLACK, Scenario, ScenarioError
 from tether_ocp.environment.timescales import Epoch
@@ -58,7 +59,8 @@ def build_model(scenario: Scenario, length: LengthProfile | None = None) -> Teth
     EarthOrientation, both built for the scenario's duration, their data parameters of
     the model (so that one compiled model serves runs of any length up to ~4 days).
     ``length`` replaces the scenario's length (``[tether] profile``, else the constant
-    ``length_m``).
+    ``length_m``). Without it, the model is derived from the core cached for the scenario's
+    structure when there is one (:mod:`tether_ocp.model_cache`).
     """
     forces, sats = scenario.forces, scenario.satellites
     epoch = Epoch(scenario.orbit.epoch, forces.ut1_utc_s)
@@ -88,12 +90,19 @@ def build_model(scenario: Scenario, length: LengthProfile | None = None) -> Teth
             own[k].append(Drag(k, area_m2=area, cd=cd, atmosphere=atmosphere,
                                sun_position=ephemeris.sun if ephemeris else None,
                                earth_rotation=orientation.angular_velocity))
-    return TetherModel(
-        sats.m1_kg, sats.m2_kg, forces1=shared + own[1], forces2=shared + own[2],
-        length=length or scenario.tether.profile or ConstantLength(scenario.tether.length_m),
-        layout=scenario.propagation.layout,
-        environment=[part for part in (orientation, ephemeris) if part is not None],
-    )
+    forces1, forces2 = shared + own[1], shared + own[2]
+    profile = length or scenario.tether.profile or ConstantLength(scenario.tether.length_m)
+    environment = [part for part in (orientation, ephemeris) if part is not None]
+
+    def make(core: ca.Function | None) -> TetherModel:
+        return TetherModel(sats.m1_kg, sats.m2_kg, forces1=forces1, forces2=forces2,
+                           length=profile, layout=scenario.propagation.layout,
+                           environment=environment, core=core)
+
+    if length is not None:  # not the scenario's: not what its key describes
+        return make(None)
+    declared, _ = declarations(sats.m1_kg, sats.m2_kg, forces1, forces2, profile, environment)
+    return cached_model(structure_key(scenario.raw, [par.name for par in declared]), make)
 
 
 def initial_state(scenario: Scenario, model: TetherModel, p, libration=None):

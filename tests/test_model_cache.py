@@ -1,0 +1,89 @@
+"""The symbolic model kept with the compiled code: its key says what its expressions depend on."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+import tether_ocp
+from tether_ocp import model_cache
+from tether_ocp.integrators import compiled
+
+SCENARIOS = Path(__file__).parents[1] / "scenarios"
+FIG07 = tether_ocp.load_scenario(SCENARIOS / "fig07_perturbed_baseline.toml").updated(
+    {"propagation": {"duration_s": 3600.0}})
+
+DATA_CHANGES = [  # every key of model_cache.DATA_KEYS, to another valid value
+    {"satellites": {"m1_kg": 16.0, "m2_kg": 4.0, "area1_m2": 0.3, "area2_m2": 0.2,
+                    "cd1": 2.0, "cd2": 2.1, "cr1": 1.2, "cr2": 1.1}},
+    {"tether": {"length_m": 12.0}},
+    {"orbit": {"altitude_km": 500.0, "eccentricity": 0.01, "inclination_deg": 60.0,
+               "raan_deg": 10.0, "arg_perigee_deg": 5.0, "true_anomaly_deg": 20.0}},
+    {"orbit": {"semi_major_axis_km": 6900.0}},
+    {"propagation": {"duration_s": 7 * 3600.0, "output_step_s": 60.0, "integrator": "idas",
+                     "rtol": 1e-10, "on_slack": "continue"}},
+    {"propagation": {"duration_orbits": 2.0, "integrator": "cvodes", "cvodes_method": "bdf"}},
+    {"propagation": {"state_correction": "paper", "correction_interval_s": 100.0}},
+    {"libration": {"alpha_deg": 5.0}, "name": "another", "description": "another"},
+]
+
+
+def _fresh(scenario) -> tether_ocp.TetherModel:
+    """The scenario's model built from its forces, whatever is cached."""
+    saved = dict(model_cache._CORES)
+    model_cache._CORES.clear()
+    try:
+        return tether_ocp.build_model(scenario)
+    finally:
+        model_cache._CORES.clear()
+        model_cache._CORES.update(saved)
+
+
+def _key(scenario) -> str:
+    model = _fresh(scenario)
+    return model_cache.structure_key(scenario.raw, model.params.names)
+
+
+@pytest.mark.parametrize("change", DATA_CHANGES, ids=lambda c: "+".join(
+    f"{table}.{key}" for table, entries in c.items() if isinstance(entries, dict)
+    for key in entries) or "name")
+def test_what_the_key_leaves_out_changes_no_expression(change):
+    """A scenario that differs in values the key leaves out has the same key and the same
+    expressions, as long as its parameters have the same names (a span of other ephemeris
+    slots has other names, so another key)."""
+    other = FIG07.updated(change)
+    base, changed = _fresh(FIG07), _fresh(other)
+    if base.params.names == changed.params.names:
+        assert _key(other) == _key(FIG07)
+        assert changed.core.serialize() == base.core.serialize()
+    else:
+        assert _key(other) != _key(FIG07)
+
+
+@pytest.mark.parametrize("change", [
+    {"forces": {"degree": 8, "order": 8}},
+    {"forces": {"srp": False}},
+    {"propagation": {"layout": "satellites"}},
+    {"orbit": {"epoch_utc": "2004-08-17T00:00:00"}},
+], ids=lambda c: "+".join(f"{t}.{k}" for t, e in c.items() for k in e))
+def test_what_shapes_the_expressions_is_in_the_key(change):
+    assert _key(FIG07.updated(change)) != _key(FIG07)
+
+
+def test_a_model_loaded_from_the_cache_is_the_model_built(tmp_path, monkeypatch):
+    monkeypatch.setenv("TETHER_OCP_COMPILE", "1")
+    monkeypatch.setenv("TETHER_OCP_CACHE", str(tmp_path))
+    if compiled.compiler() is None:
+        pytest.skip("no C compiler on this machine")
+    monkeypatch.setattr(model_cache, "_CORES", {})
+    built = tether_ocp.build_model(FIG07)
+    assert len(list(tmp_path.glob("model-*.casadi"))) == 1
+    model_cache._CORES.clear()  # another process: the core comes from the file
+    loaded = tether_ocp.build_model(FIG07)
+    assert loaded.core is not built.core
+    for name in ("ode", "tension", "to_satellites", "from_relative", "cm_acceleration",
+                 "constraint_errors"):
+        assert getattr(loaded, name).serialize() == getattr(built, name).serialize(), name
+    assert [ca_sx.serialize() for ca_sx in loaded.central_equations()] == [
+        ca_sx.serialize() for ca_sx in built.central_equations()]

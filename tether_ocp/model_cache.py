@@ -1,0 +1,94 @@
+"""A scenario's symbolic model kept with the compiled code: a warm run loads it.
+
+Building fig07's model (the forces' expressions, the environment's series, the tether's
+constraint differentiated twice) takes 0.125 s, a quarter of a warm command-line run; its
+:attr:`~tether_ocp.model.TetherModel.core` is saved in the cache directory and a warm
+``build_model`` (the forces' data, the core loaded, the model derived from it) takes 0.04 s.
+
+The key is what the model's expressions depend on and nothing more: the scenario without
+the values that are only parameter values or the initial state (:data:`DATA_KEYS`;
+``tests/test_model_cache.py`` checks that changing each of them changes no expression),
+the names of the parameters (they hold the environment's slots and a knot profile's knots),
+the package's own files and CasADi's version. Without a compiler (``TETHER_OCP_COMPILE=0``)
+the cores are kept in the process only, like the interpreted Functions.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from collections.abc import Callable, Sequence
+from functools import lru_cache
+
+import casadi as ca
+
+from tether_ocp.integrators.compiled import cache_dir, compiler
+from tether_ocp.model import TetherModel
+
+DATA_KEYS = {
+    "satellites": ("m1_kg", "m2_kg", "area1_m2", "area2_m2", "cd1", "cd2", "cr1", "cr2"),
+    "tether": ("length_m",),
+    "orbit": ("altitude_km", "semi_major_axis_km", "eccentricity", "inclination_deg",
+              "raan_deg", "arg_perigee_deg", "true_anomaly_deg"),
+    "propagation": ("duration_s", "duration_orbits", "output_step_s", "integrator",
+                    "cvodes_method", "rtol", "on_slack", "state_correction",
+                    "correction_interval_s"),
+}
+"""Scenario values that enter the model only as parameter values (a span's length as the
+environment's data) or not at all; with the tables below (the initial state, the studies'
+inputs) they are left out of the key."""
+
+DATA_TABLES = ("name", "description", "libration", "uncertainty")
+
+_CORES: dict[str, ca.Function] = {}  # in this process, by key
+
+
+def structure_key(raw: dict, parameter_names: Sequence[str]) -> str:
+    """The key of the model a scenario (its TOML table ``raw``) builds with these parameters."""
+    structure = {table: ({key: value for key, value in entries.items()
+                          if key not in DATA_KEYS.get(table, ())}
+                         if isinstance(entries, dict) else entries)
+                 for table, entries in raw.items() if table not in DATA_TABLES}
+    text = json.dumps([structure, list(parameter_names), _package_files(), ca.__version__],
+                      sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:20]
+
+
+def cached_model(key: str, make: Callable[[ca.Function | None], TetherModel]) -> TetherModel:
+    """The model ``make(core)`` derives from the core under ``key`` (from this process or
+    the cache directory); without one, ``make(None)`` builds it and its core is kept."""
+    core = _CORES.get(key)
+    path = cache_dir() / f"model-{key}.casadi"
+    keep = compiler() is not None
+    if core is None and keep and path.exists():
+        try:
+            core = ca.Function.load(str(path))
+        except RuntimeError:  # a truncated or foreign file: build it again
+            path.unlink(missing_ok=True)
+    if core is not None:
+        _CORES[key] = core
+        return make(core)
+    model = make(None)
+    if keep:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        partial = path.with_suffix(f".{os.getpid()}.tmp")
+        model.core.save(str(partial))
+        partial.replace(path)  # atomic: a concurrent reader sees the whole file or none
+    _CORES[key] = model.core
+    return model
+
+
+@lru_cache(maxsize=1)
+def _package_files() -> list[tuple[str, int, int]]:
+    """(path, size, modification time) of every file of the package: its code and data
+    define the models (an edited module makes new keys). os.walk: 1 ms, Path.rglob 10."""
+    root = os.path.dirname(os.path.abspath(__file__))
+    files = []
+    for folder, subfolders, names in os.walk(root):
+        subfolders[:] = [name for name in subfolders if name != "__pycache__"]
+        for name in names:
+            path = os.path.join(folder, name)
+            stat = os.stat(path)
+            files.append((os.path.relpath(path, root), stat.st_size, stat.st_mtime_ns))
+    return sorted(files)
