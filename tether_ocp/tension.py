@@ -77,7 +77,7 @@ def compiled_tension(model: "TetherModel") -> tuple[ca.Function, BuildInfo]:
     outputs: 0.09 s in the virtual machine, as long as the integration)."""
     if model in _COMPILED_TENSION:  # this model's, made before in this process
         function, info = _COMPILED_TENSION[model]
-        return function, BuildInfo(info.compiled, True if info.compiled else None, 0.0)
+        return function, info.reused()
     inputs, names = [model.t, model.x, model.params.symbol], (["t", "x", "p"], ["T"])
     function, info = cached("tension", model.tension.serialize(), lambda jit: ca.Function(
         "tension", inputs, [model.tension_expr], *names, jit))

@@ -62,6 +62,10 @@ class BuildInfo:
     cache_hit: bool | None
     build_s: float
 
+    def reused(self) -> "BuildInfo":
+        """The same Function taken again in this process: a cache hit that took no time."""
+        return BuildInfo(self.compiled, True if self.compiled else None, 0.0)
+
 
 def compiler() -> str | None:
     """The C compiler command, or None (then the virtual machine is used)."""

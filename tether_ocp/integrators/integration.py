@@ -32,6 +32,7 @@ from __future__ import annotations
 import copy
 import math
 import time
+import weakref
 from dataclasses import dataclass
 from functools import lru_cache, partial
 from pathlib import Path
@@ -39,7 +40,8 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from tether_ocp.integrators.compiled import HOST_FLAGS, PORTABLE_FLAGS, BuildInfo, cached
+from tether_ocp.integrators.compiled import (HOST_FLAGS, PORTABLE_FLAGS, BuildInfo, cache_dir,
+                                            cached, compiler)
 from tether_ocp.model import TetherModel
 from tether_ocp.integrators import runge_kutta, stepping
 from tether_ocp.integrators import taylor as taylor_module
@@ -323,22 +325,34 @@ def _build_one_step(model: TetherModel, settings: IntegratorSettings, scales: ca
                     y: ca.SX) -> tuple[ChunkedIntegrator, BuildInfo]:
     """The compiled step loop of dop853 or taylor on the scaled ODE. rtol and the grid are
     its inputs, so one build serves every output grid and (dop853) every tolerance, (taylor)
-    every tolerance of the same order."""
-    rhs = _scaled_rhs(model, scales, y)
-    limit = 100 * settings.max_num_steps
-    if settings.method == "dop853":
-        # not for the host: its fused multiply-adds made fig07 at rtol 1e-13 end with a
-        # tension error of 1.9e-9 instead of 1.4e-10 (the perturbations' differences)
-        order, flags = 8, PORTABLE_FLAGS
-        build, wrap = partial(dop853_chunk, rhs), partial(dop853, rhs=rhs, max_attempts=limit)
+    every tolerance of the same order; a model's loop is made once per process (the grid
+    integrator and the stepper share it; its key serializes the model, 8 ms for fig07)."""
+    dop = settings.method == "dop853"
+    order = 8 if dop else taylor_order(settings.rtol)
+    made = _ONE_STEP.setdefault(model, {})
+    memo = (settings.method, order, compiler(), cache_dir())
+    if memo in made:
+        rhs, chunk, info = made[memo]
+        info = info.reused()
     else:
-        order, flags = taylor_order(settings.rtol), HOST_FLAGS
-        build = partial(taylor_chunk, rhs, order)
-        wrap = partial(taylor, order=order, max_attempts=limit)
-    # the key: the model, the method and its order, and the code that builds the loop
-    key = "\n".join([settings.method, str(order), rhs.serialize(), _one_step_code()])
-    chunk, info = cached(f"tether_{settings.method}", key, build, flags)
+        rhs = _scaled_rhs(model, scales, y)
+        # dop853 not for the host: its fused multiply-adds made fig07 at rtol 1e-13 end with
+        # a tension error of 1.9e-9 instead of 1.4e-10 (the perturbations' differences)
+        flags = PORTABLE_FLAGS if dop else HOST_FLAGS
+        build = partial(dop853_chunk, rhs) if dop else partial(taylor_chunk, rhs, order)
+        # the key: the model, the method and its order, and the code that builds the loop
+        key = "\n".join([settings.method, str(order), rhs.serialize(), _one_step_code()])
+        chunk, info = cached(f"tether_{settings.method}", key, build, flags)
+        made[memo] = rhs, chunk, info
+    limit = 100 * settings.max_num_steps
+    wrap = (partial(dop853, rhs=rhs, max_attempts=limit) if dop
+            else partial(taylor, order=order, max_attempts=limit))
     return wrap(chunk), info
+
+
+_ONE_STEP: "weakref.WeakKeyDictionary[TetherModel, dict]" = weakref.WeakKeyDictionary()
+"""Each model's step loops by (method, order, compiler, cache directory): (rhs, the compiled
+chunk, how it was made)."""
 
 
 def default_rtol(method: str) -> float:
