@@ -41,8 +41,10 @@ def _fresh(scenario) -> tether_ocp.TetherModel:
 
 
 def _key(scenario) -> str:
+    """The key build_model gives the scenario's model, which is that of its names."""
     model = _fresh(scenario)
-    return model_cache.structure_key(scenario.raw, model.params.names)
+    assert model.structure_key == model_cache.structure_key(scenario.raw, model.params.names)
+    return model.structure_key
 
 
 @pytest.mark.parametrize("change", DATA_CHANGES, ids=lambda c: "+".join(
@@ -87,3 +89,18 @@ def test_a_model_loaded_from_the_cache_is_the_model_built(tmp_path, monkeypatch)
         assert getattr(loaded, name).serialize() == getattr(built, name).serialize(), name
     assert [ca_sx.serialize() for ca_sx in loaded.central_equations()] == [
         ca_sx.serialize() for ca_sx in built.central_equations()]
+
+
+def test_a_keyed_model_names_its_functions_by_its_key():
+    """The compiled Functions of a model from the cache are keyed by its structure key (the
+    key determines the expressions); a model built without one, by its serialization."""
+    keyed = tether_ocp.build_model(FIG07)
+    assert keyed.structure_key == _key(FIG07)
+    assert keyed.identity(keyed.tension) == f"model {keyed.structure_key}: tension"
+    from tether_ocp.forces import PointMassGravity
+    from tether_ocp.length import ConstantLength
+
+    plain = tether_ocp.TetherModel(15.0, 5.0, [PointMassGravity()], [PointMassGravity()],
+                                   ConstantLength(10.0))
+    assert plain.structure_key is None
+    assert plain.identity(plain.tension) == plain.tension.serialize()

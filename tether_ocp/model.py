@@ -51,6 +51,8 @@ class TetherModel:
         L, the satellites' states, the relative states, the state of the relative y, the
         central twin's xdot and alg, the energy or nothing): everything else is derived
         from it, whether it was just built or loaded.
+    structure_key : the key of :attr:`core` in :mod:`tether_ocp.model_cache` when it was
+        keyed there (it then determines every expression of the model), else None.
     xdot : state derivative as a function of (t, x, z, p).
     alg : acceleration-level constraint residual (m^2/s^2), linear in z.
     tension_expr : T solved from ``alg`` = 0, a function of (t, x, p).
@@ -84,7 +86,17 @@ class TetherModel:
             getattr(force, "central", False) for force in (*self.forces1, *self.forces2)
         )
         self.core = self._build_core(length) if core is None else core
+        self.structure_key: str | None = None
         self._derive()
+
+    def identity(self, function: ca.Function) -> str:
+        """What determines ``function``, one the package's code makes from this model alone
+        under its own name (the ODE on scaled states, the tension): the model's
+        :attr:`structure_key` and the name; without a key, the serialized function (8 ms for
+        fig07's ODE). For the keys of compiled Functions."""
+        if self.structure_key is None:
+            return function.serialize()
+        return f"model {self.structure_key}: {function.name()}"
 
     def central_equations(self) -> tuple[ca.SX, ca.SX, ca.SX]:
         """(xdot, alg, ode) of the model's central-gravity twin: the same pair, tether and

@@ -68,8 +68,11 @@ def cached_model(key: str, make: Callable[[ca.Function | None], TetherModel]) ->
             path.unlink(missing_ok=True)
     if core is not None:
         _CORES[key] = core
-        return make(core)
+        model = make(core)
+        model.structure_key = key
+        return model
     model = make(None)
+    model.structure_key = key
     if keep:
         path.parent.mkdir(parents=True, exist_ok=True)
         partial = path.with_suffix(f".{os.getpid()}.tmp")

@@ -102,7 +102,8 @@ def build_model(scenario: Scenario, length: LengthProfile | None = None) -> Teth
     if length is not None:  # not the scenario's: not what its key describes
         return make(None)
     declared, _ = declarations(sats.m1_kg, sats.m2_kg, forces1, forces2, profile, environment)
-    return cached_model(structure_key(scenario.raw, [par.name for par in declared]), make)
+    names = list(dict.fromkeys(par.name for par in declared))  # the model's, duplicates once
+    return cached_model(structure_key(scenario.raw, names), make)
 
 
 def initial_state(scenario: Scenario, model: TetherModel, p, libration=None):

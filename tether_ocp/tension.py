@@ -79,7 +79,7 @@ def compiled_tension(model: "TetherModel") -> tuple[ca.Function, BuildInfo]:
         function, info = _COMPILED_TENSION[model]
         return function, info.reused()
     inputs, names = [model.t, model.x, model.params.symbol], (["t", "x", "p"], ["T"])
-    function, info = cached("tension", model.tension.serialize(), lambda jit: ca.Function(
+    function, info = cached("tension", model.identity(model.tension), lambda jit: ca.Function(
         "tension", inputs, [model.tension_expr], *names, jit))
     _COMPILED_TENSION[model] = function, info
     return function, info

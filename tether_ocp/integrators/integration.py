@@ -341,7 +341,8 @@ def _build_one_step(model: TetherModel, settings: IntegratorSettings, scales: ca
         flags = PORTABLE_FLAGS if dop else HOST_FLAGS
         build = partial(dop853_chunk, rhs) if dop else partial(taylor_chunk, rhs, order)
         # the key: the model, the method and its order, and the code that builds the loop
-        key = "\n".join([settings.method, str(order), rhs.serialize(), _one_step_code()])
+        key = "\n".join([settings.method, str(order), model.identity(rhs),
+                         _one_step_code()])
         chunk, info = cached(f"tether_{settings.method}", key, build, flags)
         made[memo] = rhs, chunk, info
     limit = 100 * settings.max_num_steps
