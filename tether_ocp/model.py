@@ -47,10 +47,11 @@ class TetherModel:
     ----------
     t, x, z : SX symbols for time (s), the 12 differential states and the tension (N).
     params : the declared parameters and their symbol vector ``params.symbol``.
-    core : the model as one Function (t, x, z, p, y) -> (xdot, alg, a_cm, 1/2 (d.d - L^2),
-        L, the satellites' states, the relative states, the state of the relative y, the
-        central twin's xdot and alg, the energy or nothing): everything else is derived
-        from it, whether it was just built or loaded.
+    core : the model as one Function (t, x, z, p, y) -> (xdot, alg, d alg/dz, the tension
+        solved from alg = 0, the ODE with it, a_cm, 1/2 (d.d - L^2), L, the satellites'
+        states, the relative states, the state of the relative y, the central twin's xdot
+        and alg, the energy or nothing): everything else is derived from it, whether it
+        was just built or loaded.
     structure_key : the key of :attr:`core` in :mod:`tether_ocp.model_cache` when it was
         keyed there (it then determines every expression of the model), else None.
     xdot : state derivative as a function of (t, x, z, p).
@@ -141,32 +142,32 @@ class TetherModel:
         if all(u is not None for u in potentials) and not ca.depends_on(length_expr, t):
             energy = (0.5 * m * ca.dot(v_cm, v_cm) + 0.5 * (m1 * m2 / m) * ca.dot(d_dot, d_dot)
                       + m1 * potentials[0] + m2 * potentials[1])
+        slope = ca.jacobian(algebraic[0], z)  # -|d|^2/(L m mu (1-mu)), never 0 for L > 0
+        tension = -ca.substitute(algebraic[0], z, 0) / slope
         y = ca.SX.sym("y", 12)  # read as (r_cm, v_cm, d, d')
         from_relative = (y if self.layout == "relative"
                          else ca.vertcat(*_relative_to_satellites(y, m2 / m)))
         return ca.Function(
             "tether_model", [t, x, z, self.params.symbol, y],
-            [xdot, algebraic[0], a_cm, constraint_position, length_expr,
-             ca.vertcat(r1, v1, r2, v2), ca.vertcat(r_cm, v_cm, d, d_dot), from_relative,
-             central_xdot, algebraic[1], energy],
+            [xdot, algebraic[0], slope, tension, ca.substitute(xdot, z, tension), a_cm,
+             constraint_position, length_expr, ca.vertcat(r1, v1, r2, v2),
+             ca.vertcat(r_cm, v_cm, d, d_dot), from_relative, central_xdot, algebraic[1],
+             energy],
             ["t", "x", "z", "p", "y"],
-            ["xdot", "alg", "a_cm", "constraint_position", "L", "satellites", "relative",
-             "from_relative", "central_xdot", "central_alg", "energy"])
+            ["xdot", "alg", "dalg_dT", "T", "ode", "a_cm", "constraint_position", "L",
+             "satellites", "relative", "from_relative", "central_xdot", "central_alg",
+             "energy"])
 
     def _derive(self) -> None:
         """The expressions and Functions of the model, from :attr:`core`."""
         t, x, tension, p = self.t, self.x, self.z, self.params.symbol
         y = ca.SX.sym("y", 12)
-        (self.xdot, self.alg, a_cm, self.constraint_position, self.length_expr, satellites,
-         relative, from_relative, central_xdot, central_alg, energy) = self.core(
-            t, x, tension, p, y)
+        (self.xdot, self.alg, slope, self.tension_expr, self.ode_expr, a_cm,
+         self.constraint_position, self.length_expr, satellites, relative, from_relative,
+         central_xdot, central_alg, energy) = self.core(t, x, tension, p, y)
         self._central = (central_xdot, central_alg)
         length_rate = ca.jacobian(self.length_expr, t)
         self.constraint_velocity = self._time_derivative(self.constraint_position)
-
-        slope = ca.jacobian(self.alg, tension)  # -|d|^2/(L m mu (1-mu)), never 0 for L > 0
-        self.tension_expr = -ca.substitute(self.alg, tension, 0) / slope
-        self.ode_expr = ca.substitute(self.xdot, tension, self.tension_expr)
 
         tp = [self.t, self.x, self.params.symbol]
         names = ["t", "x", "p"]
