@@ -1,6 +1,6 @@
 """Work-precision benchmark: our integrators against SciPy (and heyoka) on the same model.
 
-    python benchmarks/run.py [--quick] [--out benchmarks/results]
+    python benchmarks/run.py [--quick] [--cases CASE ...] [--starts] [--out benchmarks/results]
 
 writes ``work_precision.json`` and ``work_precision.png`` (error against wall time, log-log)
 and prints the speed ratios. Cases: fig05 with point-mass gravity for 12 h, fig07 (GGM01C
@@ -11,7 +11,9 @@ tol 1e-19 (without heyoka: our dop853 at 1e-15), checked against our dop853 at 1
 DOP853 at 2.3e-14 (its floor), IDAS and CVODES-Adams at 1e-13 and heyoka (double) at 1e-16;
 fig07, our dop853 at 1e-15, checked against dop853 at 1e-14, IDAS and CVODES-Adams at 1e-13 and
 SciPy's DOP853 at 1e-12.
-Wall time: median of at least 5 runs after a warm-up; one-time builds are reported apart.
+Wall time: median of at least 5 runs after a warm-up; one-time builds are reported apart,
+with fig07's warm start (``tether-ocp run`` in a fresh process, median of 5) and its build for
+a new output step, duration and rtol (``--starts`` measures only these).
 Our integrators run compiled (warm cache); the peers are in benchmarks/numpy_model.py and
 benchmarks/heyoka_model.py. On the point mass, our taylor and heyoka are also timed
 alternately in one loop (``heyoka_parity``: both see the same load), with their tension
@@ -159,37 +161,59 @@ def _peak_memory_fig07_1s() -> dict:
 
 
 def _cold_builds_fig07() -> dict:
-    """Build time (s) of the fig07 model with an empty compiled-code cache, per integrator,
-    and the warm start (cache hit) of the same, each in a fresh process."""
+    """Build time (s) of the fig07 model with an empty compiled-code cache, per integrator (all
+    a run builds: its integrators and the tension function), the warm start (cache hit) of the
+    same, and (IDAS) the build for a new output step, duration and rtol once the model is
+    cached: which cache files that added (none: nothing was compiled). Each in a fresh
+    process."""
     out = {}
+    report = "t.build_s, t.summary()['cache_hit']"
     with tempfile.TemporaryDirectory() as cache:
         for integrator in ("idas", "dop853"):
-            cold, warm = (_fig07_in_fresh_process({"integrator": integrator},
-                                                  "t.build_s, t.summary()['cache_hit']", cache)
+            cold, warm = (_fig07_in_fresh_process({"integrator": integrator}, report, cache)
                           for _ in range(2))
             out[integrator] = {"cold_build_s": float(cold[0]), "cold_cache_hit": cold[1],
                                "warm_build_s": float(warm[0]), "warm_cache_hit": warm[1]}
             print(f"fig07 {integrator}: cold build {out[integrator]['cold_build_s']:.1f} s, warm "
                   f"{out[integrator]['warm_build_s']:.2f} s", flush=True)
+        before = set(os.listdir(cache))
+        other = _fig07_in_fresh_process({"integrator": "idas", "output_step_s": 20.0,
+                                         "duration_s": 21600.0, "rtol": 1e-11}, report, cache)
+        added = sorted(set(os.listdir(cache)) - before - {"scratch"})
+        out["idas_new_grid"] = {"output_step_s": 20.0, "duration_s": 21600.0, "rtol": 1e-11,
+                                "build_s": float(other[0]), "cache_hit": other[1],
+                                "new_cache_files": added}
+        print(f"fig07 idas, new output step, duration and rtol: build {float(other[0]):.2f} s, "
+              f"new cache files {added}", flush=True)
     return out
 
 
-def _warm_start_fig07() -> dict:
-    """``tether-ocp run`` on fig07 in a fresh process with a warm cache: the process's wall
-    time (s), the integration's (``wall_s`` of the summary) and the rest, which is the start
-    (imports, scenario, model, cache load) and the post-processing of the outputs."""
+def _warm_start_fig07(runs: int = 5) -> dict:
+    """``tether-ocp run`` on fig07 in a fresh process with a warm cache, ``runs`` times: the
+    process's wall time (s, median and all), the integration's (``wall_s`` of the summary)
+    and the rest, which is the start (imports, scenario, model, cache load) and the
+    post-processing of the outputs. The package's bytecode is cached as an installed
+    package's is (this host sets PYTHONDONTWRITEBYTECODE, which would compile its sources
+    again in every process)."""
     command = [sys.executable, "-c", "import sys; from tether_ocp.cli import main; sys.exit(main())",
                "run", str(SCENARIOS / "fig07_perturbed_baseline.toml"), "--summary"]
-    for _ in range(2):  # the first run may compile; measure the warm one
+    env = {key: value for key, value in os.environ.items() if key != "PYTHONDONTWRITEBYTECODE"}
+    walls, summaries = [], []
+    for k in range(runs + 1):  # the first run may compile; measure the warm ones
         start = time.perf_counter()
         summary = json.loads(subprocess.run(command, capture_output=True, text=True,
-                                            check=True).stdout)
-        total = time.perf_counter() - start
-    out = {"process_s": total, "integration_s": summary["wall_s"],
-           "overhead_s": total - summary["wall_s"], "build_s": summary["build_s"],
-           "cache_hit": summary["cache_hit"]}
-    print(f"fig07 warm `tether-ocp run`: {total:.2f} s, of which integration "
-          f"{summary['wall_s']:.2f} s", flush=True)
+                                            check=True, env=env).stdout)
+        if k:
+            walls.append(time.perf_counter() - start)
+            summaries.append(summary)
+    total = statistics.median(walls)
+    integration = statistics.median(s["wall_s"] for s in summaries)
+    out = {"process_s": total, "process_s_all": walls, "integration_s": integration,
+           "overhead_s": total - integration,
+           "build_s": statistics.median(s["build_s"] for s in summaries),
+           "cache_hit": all(s["cache_hit"] for s in summaries), "load_average": os.getloadavg()}
+    print(f"fig07 warm `tether-ocp run`: {total:.2f} s (median of {runs}), of which "
+          f"integration {integration:.2f} s", flush=True)
     return out
 
 
@@ -198,7 +222,12 @@ def main(argv=None) -> int:
     parser.add_argument("--quick", action="store_true", help="fewer tolerances and runs")
     parser.add_argument("--out", type=Path, default=HERE / "results")
     parser.add_argument("--cases", nargs="*", default=list(CASES), choices=list(CASES))
+    parser.add_argument("--starts", action="store_true",
+                        help="only fig07's builds (cold, warm, new grid), warm command-line "
+                             "run and peak memory; the cases of earlier runs are kept")
     args = parser.parse_args(argv)
+    if args.starts:
+        args.cases = []
     # the loose tolerances are the point of a work-precision sweep; their errors are measured
     warnings.filterwarnings("ignore", category=tether_ocp.InaccurateRunWarning)
     runs = 5
@@ -264,14 +293,15 @@ def main(argv=None) -> int:
         if parity is not None:
             results["cases"][case]["heyoka_parity"] = parity
         print(f"ratios: {results['cases'][case]['ratios']}", flush=True)
-    if "fig07_perturbed_12h" in args.cases:
+    if "fig07_perturbed_12h" in args.cases or args.starts:
         results["peak_memory_fig07_12h_1s_output"] = _peak_memory_fig07_1s()
         results["builds_fig07"] = _cold_builds_fig07()
         results["warm_start_fig07"] = _warm_start_fig07()
     for data in results["cases"].values():  # cases kept from earlier runs: same definition
         data["ratios"] = _ratios(data["rows"])
     (args.out / "work_precision.json").write_text(json.dumps(results, indent=1))
-    save(work_precision_figure(results), args.out / "work_precision.png")
+    if results["cases"]:  # none with --starts into an empty directory
+        save(work_precision_figure(results), args.out / "work_precision.png")
     print(f"wrote {args.out / 'work_precision.json'} and work_precision.png")
     return 0
 
