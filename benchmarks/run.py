@@ -336,6 +336,9 @@ def _heyoka_parity(scenario, grid, reference, runs: int, starts: int) -> dict:
 
     Times: every setting of both timed in turn within one loop, ``runs`` times (median and
     min): on a shared machine both then see the same load, which sequential sweeps do not.
+    Each side's integrator is built once and run again (a Propagator's run, heyoka's
+    propagate_grid), as a sweep runs them: the first run of a new Propagator (a fresh
+    ``simulate``) takes fig05 at rtol 1e-13 0.4 ms longer (measured 2.61 ms against 2.23).
     Each timed run follows an untimed one of the same setting, so that it finds its code and
     data in the caches as a sweep does (alternating settings run for run cost ours 10 %).
     Errors: the max relative tension error of each setting from ``starts`` initial states,
@@ -347,12 +350,15 @@ def _heyoka_parity(scenario, grid, reference, runs: int, starts: int) -> dict:
 
     m1, m2 = scenario.satellites.m1_kg, scenario.satellites.m2_kg
     ours = {rtol: {"integrator": "taylor", "rtol": rtol} for rtol in PARITY_RTOLS}
+    # each side's integrator built once and run again, its integration call timed
+    built = {rtol: tether_ocp.Propagator(scenario.updated({"propagation": ours[rtol]}))
+             for rtol in ours}
     heyoka = {tol: heyoka_model.build(scenario, tol) for tol in PARITY_TOLS}
     settings = [("taylor", rtol) for rtol in ours] + [("heyoka", tol) for tol in heyoka]
 
     def wall(method, tol):
         if method == "taylor":
-            return tether_ocp.simulate(scenario.updated({"propagation": ours[tol]})).wall_s
+            return built[tol].run(built[tol].x0).wall_s
         return heyoka[tol].propagate(grid)["wall_s"]
 
     walls = {key: [] for key in settings}
