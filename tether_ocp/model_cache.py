@@ -9,8 +9,10 @@ The key is what the model's expressions depend on and nothing more: the scenario
 the values that are only parameter values or the initial state (:data:`DATA_KEYS`;
 ``tests/test_model_cache.py`` checks that changing each of them changes no expression),
 the names of the parameters (they hold the environment's slots and a knot profile's knots),
-the package's own files and CasADi's version. Without a compiler (``TETHER_OCP_COMPILE=0``)
-the cores are kept in the process only, like the interpreted Functions.
+the package's own files (the gravity fields and tables a scenario can name are among them,
+and their coefficients are constants of the expressions) and CasADi's version. Without a
+compiler (``TETHER_OCP_COMPILE=0``) the cores are kept in the process only, like the
+interpreted Functions.
 """
 
 from __future__ import annotations
