@@ -15,7 +15,6 @@ from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
-from scipy.optimize import brentq
 
 from tether_ocp.correction import StateCorrection
 from tether_ocp.environment.atmosphere import atmosphere_model
@@ -30,11 +29,12 @@ from tether_ocp.integrators.integration import (AUTO, GridIntegrator, Integrator
                                                 auto_method, check_supported)
 from tether_ocp.length import ConstantLength, LengthProfile
 from tether_ocp.libration import tether_vector
-from tether_ocp.model import TetherModel
+from tether_ocp.model import TetherModel, declarations
+from tether_ocp.model_cache import cached_model, structure_key
 from tether_ocp.orbit import elements_to_state
 from tether_ocp.scenario import VALID_ON_SLACK, Scenario, ScenarioError
 from tether_ocp.environment.timescales import Epoch
-from tether_ocp.tension import tension_series
+from tether_ocp.tension import compiled_tension, tension_series
 from tether_ocp.trajectory import Trajectory
 
 SLACK_TIME_TOL_S = 1e-5
@@ -56,8 +56,11 @@ def build_model(scenario: Scenario, length: LengthProfile | None = None) -> Teth
     share one DE405 ephemeris, and those that need the Earth's orientation (the
     geopotential's rotation; the figure axis for the atmosphere's heights and bulge and
     the shadow; the angular velocity the atmosphere co-rotates with) one
-    EarthOrientation, both built for the scenario's duration. ``length`` replaces the
-    scenario's length (``[tether] profile``, else the constant ``length_m``).
+    EarthOrientation, both built for the scenario's duration, their data parameters of
+    the model (so that one compiled model serves runs of any length up to ~4 days).
+    ``length`` replaces the scenario's length (``[tether] profile``, else the constant
+    ``length_m``). Without it, the model is derived from the core cached for the scenario's
+    structure when there is one (:mod:`tether_ocp.model_cache`).
     """
     forces, sats = scenario.forces, scenario.satellites
     epoch = Epoch(scenario.orbit.epoch, forces.ut1_utc_s)
@@ -65,14 +68,15 @@ def build_model(scenario: Scenario, length: LengthProfile | None = None) -> Teth
     orientation = None
     if forces.needs_earth_orientation:
         orientation = EarthOrientation(epoch, forces.polar_motion_x_rad,
-                                       forces.polar_motion_y_rad, span_s=span_s)
+                                       forces.polar_motion_y_rad, span_s=span_s,
+                                       parametrised=True)
     if forces.gravity == "point-mass":
         gravity = PointMassGravity()
     else:
         gravity = Geopotential(load_gravity_model(forces.gravity), forces.degree, forces.order,
                                orientation.inertial_to_earth_fixed)
     shared = [gravity]
-    ephemeris = Ephemeris(epoch, span_s) if forces.needs_ephemeris else None
+    ephemeris = Ephemeris(epoch, span_s, parametrised=True) if forces.needs_ephemeris else None
     shared += [getattr(ThirdBodyGravity, body)(ephemeris) for body in forces.third_body]
     own: dict[int, list] = {1: [], 2: []}
     for k, area, cd, cr in ((1, sats.area1_m2, sats.cd1, sats.cr1),
@@ -86,11 +90,20 @@ def build_model(scenario: Scenario, length: LengthProfile | None = None) -> Teth
             own[k].append(Drag(k, area_m2=area, cd=cd, atmosphere=atmosphere,
                                sun_position=ephemeris.sun if ephemeris else None,
                                earth_rotation=orientation.angular_velocity))
-    return TetherModel(
-        sats.m1_kg, sats.m2_kg, forces1=shared + own[1], forces2=shared + own[2],
-        length=length or scenario.tether.profile or ConstantLength(scenario.tether.length_m),
-        layout=scenario.propagation.layout,
-    )
+    forces1, forces2 = shared + own[1], shared + own[2]
+    profile = length or scenario.tether.profile or ConstantLength(scenario.tether.length_m)
+    environment = [part for part in (orientation, ephemeris) if part is not None]
+
+    def make(core: ca.Function | None) -> TetherModel:
+        return TetherModel(sats.m1_kg, sats.m2_kg, forces1=forces1, forces2=forces2,
+                           length=profile, layout=scenario.propagation.layout,
+                           environment=environment, core=core)
+
+    if length is not None:  # not the scenario's: not what its key describes
+        return make(None)
+    declared, _ = declarations(sats.m1_kg, sats.m2_kg, forces1, forces2, profile, environment)
+    names = list(dict.fromkeys(par.name for par in declared))  # the model's, duplicates once
+    return cached_model(structure_key(scenario.raw, names), make)
 
 
 def initial_state(scenario: Scenario, model: TetherModel, p, libration=None):
@@ -186,9 +199,8 @@ class Propagator:
 
     :func:`simulate` is one run; a Monte Carlo worker keeps one for all its samples. The
     compiled integrators take each run's state scales as parameters, so another initial
-    state or parameter vector rebuilds nothing (the state correction's scales, compiled in,
-    are those of the scenario's own initial state). The integrators are built on the first
-    run.
+    state or parameter vector rebuilds nothing (the state correction keeps the scales of the
+    scenario's own initial state). The integrators are built on the first run.
 
     Parameters
     ----------
@@ -240,7 +252,7 @@ class Propagator:
                 self._steppers[n] = Stepper(model, settings, own, outputs=n)
                 self.builds.append(self._steppers[n].build_info)
         self._stepper = Stepper(model, settings, own)  # between outputs: slack, minimum tension
-        self.builds.append(self._stepper.build_info)
+        self.builds += [self._stepper.build_info, compiled_tension(model)[1]]
         self.build_s += time.perf_counter() - start
 
     def _correction_every(self) -> int:
@@ -423,6 +435,8 @@ def _locate_zero(model, stepper, grid, states, p, k) -> tuple[float, np.ndarray]
 
     def tension_after(h: float) -> float:
         return float(model.tension(t_k + h, stepper(x_k, p, t_k, h), p))
+
+    from scipy.optimize import brentq  # 0.2-0.45 s to import: only when a tether goes slack
 
     span = grid[k + 1] - t_k
     if tension_after(span) > 0:  # restarted run disagrees at round-off: take the grid value

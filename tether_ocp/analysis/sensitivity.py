@@ -30,7 +30,6 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
-from scipy.optimize import brentq
 
 from tether_ocp.tables import write_csv, write_netcdf
 from tether_ocp.analysis.values import LIBRATION_VALUES, StudyValues
@@ -100,7 +99,6 @@ class SensitivityPropagator:
         self.cache_hit: bool | None = None
         self._integrators: tuple[GridIntegrator, Stepper, Stepper] | None = None
         self._gradient = _tension_gradient(self.model)
-        self._gradient_series = self._gradient.map(len(self.grid))
 
     def integrators(self, scaling: Scaling) -> tuple[GridIntegrator, Stepper, Stepper]:
         """(grid integrator with sensitivities, plain step, step with sensitivities) for the
@@ -126,7 +124,7 @@ class SensitivityPropagator:
         states, sensitivities = grid_run.sensitivities(x0, p, dx0, dp)
         steps = int(grid_run.stats["nsteps"])
         tension, t_x, t_p, _ = (np.asarray(v)
-                                for v in self._gradient_series(self.grid, states.T, p))
+                                for v in self._gradient(self.grid[None, :], states.T, p))
         tension = tension.ravel()
         derivatives = (np.einsum("nj,njk->nk", t_x.reshape(-1, 12), sensitivities)
                        + t_p.reshape(-1, p.size) @ dp)
@@ -145,6 +143,8 @@ class SensitivityPropagator:
         """The time (s) at which the minimum is differentiated: the zero of dT/dt within
         10 MINIMUM_TIME_TOL_S of the minimum's time, or the end of the horizon the minimum
         lies at; the minimum's own time where dT/dt shows neither (a kink, round-off)."""
+        from scipy.optimize import brentq  # 0.2-0.45 s to import: by the study only
+
         t0 = float(self.grid[minimum.start])  # x_start's time, not after the horizon's start
         low = max(minimum.t_s - 10 * MINIMUM_TIME_TOL_S, t0)
         high = min(minimum.t_s + 10 * MINIMUM_TIME_TOL_S, float(self.grid[-1]))
@@ -268,7 +268,7 @@ def tension_sensitivity(scenario: Scenario, wrt: Sequence[str] = DEFAULT_WRT, *,
     slack = first_slack(propagator.model, run.advance, run.t_s, run.states, p, run.tension_N)
     return TensionSensitivity(
         t_s=run.t_s, tension_N=run.tension_N, wrt=wrt,
-        units={name: values.parameters.parameters[values.names.index(name)].unit
+        units={name: values.parameter(name).unit
                for name in wrt},
         derivatives={name: run.derivatives[:, j] for j, name in enumerate(wrt)},
         minimum=run.minimum,

@@ -17,17 +17,22 @@ of its error test (``suppress_algebraic``), works on it in units of T0/rtol (see
 ``_tension_unit``) and computes consistent initial derivatives (``calc_ic``; CasADi
 otherwise starts it from xdot = 0 and tight tolerances fail at t = 0). The scales
 are parameters of the integrator, so a compiled integrator serves any initial state.
+IDAS and CVODES are made around the model's oracle, compiled once per model
+(:mod:`tether_ocp.integrators.oracle`), for any output grid and rtol; the one-step
+methods take both as inputs of their compiled loop.
 
 Forward sensitivities (IDAS and CVODES only): built with ``directions`` = k, the integrator
 carries k directional derivatives of the state along with it (CasADi's ``nfwd``: the
-sensitivity equations, formed by CasADi's AD of the same scaled DAE, are integrated as
-further states with the same steps); see :func:`_sensitivity_options`.
+sensitivity equations, formed from the oracle's exact forward derivative, are integrated
+as further states with the same steps); see :func:`_sensitivity_options`.
 """
 
 from __future__ import annotations
 
 import copy
 import math
+import time
+import weakref
 from dataclasses import dataclass
 from functools import lru_cache, partial
 from pathlib import Path
@@ -35,10 +40,12 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from tether_ocp.integrators.compiled import COMPILER_FLAGS, HOST_FLAGS, BuildInfo, cached
+from tether_ocp.integrators.compiled import (HOST_FLAGS, PORTABLE_FLAGS, BuildInfo, cache_dir,
+                                            cached, compiler)
 from tether_ocp.model import TetherModel
 from tether_ocp.integrators import runge_kutta, stepping
 from tether_ocp.integrators import taylor as taylor_module
+from tether_ocp.integrators.oracle import oracle
 from tether_ocp.integrators.runge_kutta import dop853, dop853_chunk
 from tether_ocp.integrators.stepping import ChunkedIntegrator
 from tether_ocp.integrators.taylor import (UnsupportedModelError, require_recurrences, taylor, taylor_chunk,
@@ -101,6 +108,8 @@ class Scaling:
     constraint : scale of the acceleration-level constraint residual, m^2/s^2
         (its sensitivity to T times ``tension_N``).
     tether_m, tether_rate_m_s : scales of the tether vector and of its rate.
+    taylor_states : (12,) the scales taylor integrates with: ``states`` with the tether
+        rate in units of L n (n the orbit rate; heyoka's units), see :meth:`for_method`.
     """
 
     states: np.ndarray
@@ -108,6 +117,7 @@ class Scaling:
     constraint: float
     tether_m: float
     tether_rate_m_s: float
+    taylor_states: np.ndarray
 
     @classmethod
     def at_initial_state(cls, model: TetherModel, x0: np.ndarray, p: np.ndarray) -> "Scaling":
@@ -118,12 +128,27 @@ class Scaling:
         rate = length * max(orbit_rate, np.linalg.norm(d_dot) / length)
         if model.layout == "relative":
             blocks = (np.linalg.norm(r_cm), np.linalg.norm(v_cm), length, rate)
+            taylor_blocks = (*blocks[:3], length * orbit_rate)
         else:
             x = np.asarray(x0, dtype=float).ravel()
-            blocks = tuple(np.linalg.norm(x[i:i + 3]) for i in (0, 3, 6, 9))
+            blocks = taylor_blocks = tuple(np.linalg.norm(x[i:i + 3]) for i in (0, 3, 6, 9))
         tension = abs(float(model.tension(0.0, x0, p)))
         slope = abs(float(model.constraint_slope(0.0, x0, p)))
-        return cls(np.repeat(blocks, 3), tension, slope * tension, length, rate)
+        return cls(np.repeat(blocks, 3), tension, slope * tension, length, rate,
+                   np.repeat(taylor_blocks, 3))
+
+    def for_method(self, method: str) -> np.ndarray:
+        """The state scales ``method`` integrates with (12,).
+
+        taylor's step rule (Jorba & Zou) takes rho from (A / |y_[j]|_inf)^(1/j) with
+        A = max(|y|_inf, 1): relative to the largest component, or absolute below 1. With
+        every block scaled to size 1 the floor decides, and the steps of a tumbling tether
+        came out 1.7 % longer than heyoka's at equal order (fig05 order 16: 741 steps and a
+        tension error of 1.4e-10 against heyoka's 753 and 7.8e-11). In heyoka's units the
+        tether rate is |d'| / (L n) ~ 4.5 there, A is relative to the fast component, and
+        the steps are heyoka's. The other methods control errors per component, with
+        every component of size 1."""
+        return self.taylor_states if method == "taylor" else self.states
 
 
 class GridIntegrator:
@@ -141,11 +166,17 @@ class GridIntegrator:
     def __init__(self, model: TetherModel, settings: IntegratorSettings,
                  grid: np.ndarray, scaling: Scaling, directions: int = 0):
         self.grid = np.asarray(grid, dtype=float)
-        self._integrator, self.build_info = _build(model, settings, scaling,
-                                                   list(self.grid[1:]), timed=False,
-                                                   directions=directions)
+        self._integrator, self.build_info = _build(model, settings, list(self.grid[1:]),
+                                                   directions)
         self._model, self._scaling, self._settings = model, scaling, settings
         self.stats: dict = {}
+        if isinstance(self._integrator, ChunkedIntegrator):
+            count = len(self.grid) - 1
+            self._step = (self.grid[-1] - self.grid[0]) / count
+            uniform = self.grid[0] + self._step * np.arange(count + 1)
+            # to rounding: k * 0.1 s is not k times the double nearest 0.1 s
+            if not np.allclose(self.grid, uniform, rtol=0, atol=1e-12 * abs(self.grid[-1])):
+                raise ValueError(f"{settings.method} needs a uniform output grid")
 
     def with_scaling(self, scaling: Scaling) -> "GridIntegrator":
         """The same compiled integrator for the scales of another initial state (they are
@@ -158,19 +189,15 @@ class GridIntegrator:
         """States (len(grid), 12) in SI units; raises IntegrationError on failure."""
         x0 = np.asarray(x0, dtype=float).ravel()
         if isinstance(self._integrator, ChunkedIntegrator):
-            count = len(self.grid) - 1
-            step = (self.grid[-1] - self.grid[0]) / count
-            uniform = self.grid[0] + step * np.arange(count + 1)
-            # to rounding: k * 0.1 s is not k times the double nearest 0.1 s
-            if not np.allclose(self.grid, uniform, rtol=0, atol=1e-12 * abs(self.grid[-1])):
-                raise ValueError(f"{self._settings.method} needs a uniform output grid")
             states = _numeric(_advance_one_step, self._integrator, self._scaling, self._settings,
-                              x0, p, self.grid[0], step, count, self.grid[-1])
+                              x0, p, self.grid[0], self._step, len(self.grid) - 1,
+                              self.grid[-1])
         else:
-            states = _numeric(_advance, self._integrator, self._model, self._scaling,
-                              self._settings, ca.DM(x0), ca.DM(p), (), 0.0).T
+            states = np.vstack([x0, _numeric(_advance, self._integrator, self._model,
+                                             self._scaling, self._settings, ca.DM(x0),
+                                             ca.DM(p), (0.0, 1.0)).T])
         self.stats = self._integrator.stats()
-        return np.vstack([x0, states])
+        return states
 
     def sensitivities(self, x0: np.ndarray, p: np.ndarray, dx0: np.ndarray,
                       dp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -180,7 +207,7 @@ class GridIntegrator:
         x0 = np.asarray(x0, dtype=float).ravel()
         states, derivatives = _sensitivities(
             lambda seeds: _advance(self._integrator, self._model, self._scaling,
-                                   self._settings, ca.DM(x0), ca.DM(p), (), 0.0, seeds),
+                                   self._settings, ca.DM(x0), ca.DM(p), (0.0, 1.0), seeds),
             x0, p, dx0, dp, self._scaling)
         self.stats = self._integrator.stats()
         return (np.vstack([x0, states]),
@@ -200,10 +227,10 @@ class Stepper:
     def __init__(self, model: TetherModel, settings: IntegratorSettings, scaling: Scaling,
                  outputs: int = 1, directions: int = 0):
         self._outputs = outputs
-        grid = [j / outputs for j in range(1, outputs + 1)]
-        self._integrator, self.build_info = _build(model, settings, scaling, grid, timed=True,
-                                                   directions=directions)
+        self._grid = [j / outputs for j in range(1, outputs + 1)]
+        self._integrator, self.build_info = _build(model, settings, self._grid, directions)
         self._model, self._scaling, self._settings = model, scaling, settings
+        self._differentiable: ca.Function | None = None
 
     def with_scaling(self, scaling: Scaling) -> "Stepper":
         """The same compiled step for the scales of another initial state: nothing is built."""
@@ -227,18 +254,23 @@ class Stepper:
             return x0[None, :]
         if isinstance(self._integrator, ChunkedIntegrator):
             return _numeric(_advance_one_step, self._integrator, self._scaling, self._settings,
-                            x0, p, t0, h / self._outputs, self._outputs, t0 + h)
+                            x0, p, t0, h / self._outputs, self._outputs, t0 + h)[1:]
         return _numeric(_advance, self._integrator, self._model, self._scaling,
-                        self._settings, ca.DM(x0), ca.DM(p), (t0, h), t0).T
+                        self._settings, ca.DM(x0), ca.DM(p), (t0, h)).T
 
     def symbolic(self, x0: ca.MX, p: ca.MX, t0: float, h: float) -> ca.MX:
-        """The state at t0 + h as an MX expression of x0 and p."""
+        """The state at t0 + h as an MX expression of x0 and p, differentiable: made around
+        the oracle with the exact forward derivative (the step's Newton matrix is an
+        approximation no derivative may use, see :mod:`tether_ocp.integrators.oracle`)."""
         if isinstance(self._integrator, ChunkedIntegrator):
             raise ValueError(f"{self._settings.method} integrates numerically only: CasADi "
                              "cannot differentiate through it; use integrator 'idas' or "
                              "'cvodes' for derivatives")
-        out = _advance(self._integrator, self._model, self._scaling, self._settings, x0, p,
-                       (t0, h), t0)
+        if self._differentiable is None:
+            self._differentiable = _build(self._model, self._settings, self._grid,
+                                          derivatives=True)[0]
+        out = _advance(self._differentiable, self._model, self._scaling, self._settings, x0, p,
+                       (t0, h))
         return out[:, -1]
 
     def sensitivities(self, x0: np.ndarray, p: np.ndarray, t0: float, h: float,
@@ -250,83 +282,78 @@ class Stepper:
             return x0, np.asarray(dx0, dtype=float).reshape(12, -1)
         states, derivatives = _sensitivities(
             lambda seeds: _advance(self._integrator, self._model, self._scaling,
-                                   self._settings, ca.DM(x0), ca.DM(p), (t0, h), t0, seeds),
+                                   self._settings, ca.DM(x0), ca.DM(p), (t0, h), seeds),
             x0, p, dx0, dp, self._scaling)
         return states[-1], derivatives[-1]
 
 
-def _build(model: TetherModel, settings: IntegratorSettings, scaling: Scaling,
-           out_grid: list[float], timed: bool, directions: int = 0
-           ) -> tuple[ca.Function, BuildInfo]:
-    """CasADi integrator on the scaled variables; if ``timed``, t = t0 + h tau, tau in [0, 1];
-    with ``directions`` forward sensitivities.
+def _build(model: TetherModel, settings: IntegratorSettings, grid: list[float],
+           directions: int = 0, derivatives: bool = False
+           ) -> tuple[ca.Function | ChunkedIntegrator, BuildInfo]:
+    """The integrator of ``settings`` on the scaled variables, outputs at the normalised
+    times ``grid`` (t = t0 + h tau), with ``directions`` forward sensitivities
+    (``derivatives``: differentiable, see :meth:`Stepper.symbolic`).
 
-    Compiled and cached (see :mod:`tether_ocp.integrators.compiled`) unless that is switched off.
+    IDAS and CVODES are made around the model's oracle, compiled once per model
+    (:mod:`tether_ocp.integrators.oracle`): a grid or rtol of its own compiles nothing.
     """
-    # The scales are parameters, not constants: one compiled model serves every
-    # initial state (Monte Carlo, sensitivities) without a rebuild.
-    scales = ca.SX.sym("scales", 14)  # 12 states, the tension unit, the constraint
-    s, tension_unit, constraint_scale = scales[:12], scales[12], scales[13]
-    y = ca.SX.sym("y", 12)
     if settings.method in ONE_STEP:
         if directions:
             raise ValueError(f"{settings.method} integrates numerically only: no forward "
                              "sensitivities; use integrator 'idas' or 'cvodes' for derivatives")
-        return _build_one_step(model, settings, scales, y)
-    zeta = ca.SX.sym("zeta")
-    p = ca.vertcat(model.params.symbol, scales)
-    if timed:
-        t0, h, tau = ca.SX.sym("t0"), ca.SX.sym("h"), ca.SX.sym("tau")
-        t_of, dt_dtau, p_all = t0 + h * tau, h, ca.vertcat(p, t0, h)
-    else:
-        tau = ca.SX.sym("t")
-        t_of, dt_dtau, p_all = tau, 1.0, p
-    old = ca.vertcat(model.t, model.x, model.z)
-    new = ca.vertcat(t_of, s * y, tension_unit * zeta)
-    opts = {"reltol": settings.rtol, "max_num_steps": settings.max_num_steps}
+        # The scales are parameters, not constants: one compiled model serves every
+        # initial state (Monte Carlo, sensitivities) without a rebuild.
+        return _build_one_step(model, settings, ca.SX.sym("scales", 14), ca.SX.sym("y", 12))
+    dae, info = oracle(model, settings.method, derivatives=derivatives or directions > 0)
+    opts = {"reltol": settings.rtol, "abstol": settings.rtol,
+            "max_num_steps": settings.max_num_steps}
     if settings.method == "idas":
-        # one substitution for both: the accelerations they share stay shared (two
-        # substitutions would copy them, doubling the residual and its Jacobian)
-        xdot, alg = ca.substitute([model.xdot, model.alg], [old], [new])
-        dae = {"x": y, "z": zeta, "p": p_all, "t": tau, "ode": dt_dtau * xdot / s,
-               "alg": alg * settings.rtol / constraint_scale}
-        opts.update({"abstol": settings.rtol, "suppress_algebraic": True, "calc_ic": True})
+        opts.update({"suppress_algebraic": True, "calc_ic": True})
     else:
-        dae = {"x": y, "p": p_all, "t": tau,
-               "ode": dt_dtau * ca.substitute(model.ode_expr, old[:13], new[:13]) / s}
-        opts.update({"abstol": settings.rtol, "linear_multistep_method": settings.cvodes_method,
+        opts.update({"linear_multistep_method": settings.cvodes_method,
                      "nonlinear_solver_iteration": "newton"})
     if directions:
         opts.update(_sensitivity_options(settings, directions))
-    name = f"tether_{settings.method}" + (f"_fwd{directions}" if directions else "")
-    solver = settings.method
-    model_text = ca.Function("dae", [dae[k] for k in dae if k not in ("ode", "alg")],
-                             [dae[k] for k in ("ode", "alg") if k in dae]).serialize()
-    key = "\n".join([solver, model_text, repr(out_grid), repr(sorted(opts.items()))])
-    return cached(name, key, lambda jit: ca.integrator(name, solver, dae, 0.0, out_grid,
-                                                        {**opts, **jit}))
+    start = time.perf_counter()
+    integrator = ca.integrator(f"tether_{settings.method}", settings.method, dae, 0.0, grid,
+                               opts)
+    return integrator, BuildInfo(info.compiled, info.cache_hit,
+                                 info.build_s + time.perf_counter() - start)
 
 
 def _build_one_step(model: TetherModel, settings: IntegratorSettings, scales: ca.SX,
                     y: ca.SX) -> tuple[ChunkedIntegrator, BuildInfo]:
     """The compiled step loop of dop853 or taylor on the scaled ODE. rtol and the grid are
     its inputs, so one build serves every output grid and (dop853) every tolerance, (taylor)
-    every tolerance of the same order."""
-    rhs = _scaled_rhs(model, scales, y)
-    limit = 100 * settings.max_num_steps
-    if settings.method == "dop853":
-        # not for the host: its fused multiply-adds made fig07 at rtol 1e-13 end with a
-        # tension error of 1.9e-9 instead of 1.4e-10 (the perturbations' differences)
-        order, flags = 8, COMPILER_FLAGS
-        build, wrap = partial(dop853_chunk, rhs), partial(dop853, rhs=rhs, max_attempts=limit)
+    every tolerance of the same order; a model's loop is made once per process (the grid
+    integrator and the stepper share it; its key serializes the model, 8 ms for fig07)."""
+    dop = settings.method == "dop853"
+    order = 8 if dop else taylor_order(settings.rtol)
+    made = _ONE_STEP.setdefault(model, {})
+    memo = (settings.method, order, compiler(), cache_dir())
+    if memo in made:
+        rhs, chunk, info = made[memo]
+        info = info.reused()
     else:
-        order, flags = taylor_order(settings.rtol), HOST_FLAGS
-        build = partial(taylor_chunk, rhs, order)
-        wrap = partial(taylor, order=order, max_attempts=limit)
-    # the key: the model, the method and its order, and the code that builds the loop
-    key = "\n".join([settings.method, str(order), rhs.serialize(), _one_step_code()])
-    chunk, info = cached(f"tether_{settings.method}", key, build, flags)
+        rhs = _scaled_rhs(model, scales, y)
+        # dop853 not for the host: its fused multiply-adds made fig07 at rtol 1e-13 end with
+        # a tension error of 1.9e-9 instead of 1.4e-10 (the perturbations' differences)
+        flags = PORTABLE_FLAGS if dop else HOST_FLAGS
+        build = partial(dop853_chunk, rhs) if dop else partial(taylor_chunk, rhs, order)
+        # the key: the model, the method and its order, and the code that builds the loop
+        key = "\n".join([settings.method, str(order), model.identity(rhs),
+                         _one_step_code()])
+        chunk, info = cached(f"tether_{settings.method}", key, build, flags)
+        made[memo] = rhs, chunk, info
+    limit = 100 * settings.max_num_steps
+    wrap = (partial(dop853, rhs=rhs, max_attempts=limit) if dop
+            else partial(taylor, order=order, max_attempts=limit))
     return wrap(chunk), info
+
+
+_ONE_STEP: "weakref.WeakKeyDictionary[TetherModel, dict]" = weakref.WeakKeyDictionary()
+"""Each model's step loops by (method, order, compiler, cache directory): (rhs, the compiled
+chunk, how it was made)."""
 
 
 def default_rtol(method: str) -> float:
@@ -437,27 +464,32 @@ def _scaled_rhs(model: TetherModel, scales: ca.SX, y: ca.SX) -> ca.Function:
 def _advance_one_step(integrator: ChunkedIntegrator, scaling: Scaling,
                       settings: IntegratorSettings, x0: np.ndarray, p, t0: float, dt: float,
                       outputs: int, t_end: float) -> np.ndarray:
-    """SI states (outputs, 12) at t0 + j dt, j = 1..outputs (the last at t_end)."""
-    scales = scaling.states
+    """SI states (outputs + 1, 12) at t0 + j dt, j = 0..outputs (the last at t_end, the
+    first x0 itself)."""
+    scales = scaling.for_method(settings.method)
     p_all = np.concatenate((np.asarray(p, dtype=float).ravel(), scales,
                             [_tension_unit(scaling, settings), scaling.constraint]))
-    return integrator(x0 / scales, p_all, settings.rtol, t0, dt, outputs, t_end) * scales
+    states = integrator(x0 / scales, p_all, settings.rtol, t0, dt, outputs, t_end,
+                        with_start=True, unit=scales)
+    states[0] = x0
+    return states
 
 
 def _advance(integrator: ca.Function, model: TetherModel, scaling: Scaling,
-             settings: IntegratorSettings, x0, p, timing, t_start, seeds=None):
-    """Run the scaled integrator from the SI state x0 at t_start (DM or MX arguments).
+             settings: IntegratorSettings, x0, p, timing, seeds=None):
+    """Run the scaled integrator from the SI state x0 at t0 (DM or MX arguments).
 
-    ``timing`` is (t0, h) for a timed integrator, () for a grid one; ``seeds`` = (dx0, dp),
-    SI seed columns of an integrator with forward sensitivities (the scales and the timing
-    get none, and the algebraic tension's are found by IDAS's consistent initialisation).
+    ``timing`` is (t0, h): its time is t0 + h tau (a grid integrator's (0, 1)); ``seeds`` =
+    (dx0, dp), SI seed columns of an integrator with forward sensitivities (the scales and
+    the timing get none, and the algebraic tension's are found by IDAS's consistent
+    initialisation).
     """
     scales = ca.DM(scaling.states)
     unit = _tension_unit(scaling, settings)
-    fixed = ca.vertcat(scales, unit, scaling.constraint, *timing)
+    fixed = ca.vertcat(scales, unit, scaling.constraint / settings.rtol, *timing)
     args = {"x0": x0 / scales, "p": ca.vertcat(p, fixed)}
     if settings.method == "idas":
-        args["z0"] = model.tension(t_start, x0, p) / unit
+        args["z0"] = model.tension(timing[0], x0, p) / unit
     if seeds is not None:
         dx0, dp = seeds
         k = dx0.size2()
