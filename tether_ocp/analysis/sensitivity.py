@@ -98,7 +98,9 @@ class SensitivityPropagator:
         self.build_s = 0.0
         self.cache_hit: bool | None = None
         self._integrators: tuple[GridIntegrator, Stepper, Stepper] | None = None
-        self._gradient = _tension_gradient(self.model)
+        self._gradient = _tension_gradient(self.model, directions)
+        names = self.model.params.names
+        self._physical = [names.index(name) for name in self.model.params.physical_names]
 
     def integrators(self, scaling: Scaling) -> tuple[GridIntegrator, Stepper, Stepper]:
         """(grid integrator with sensitivities, plain step, step with sensitivities) for the
@@ -123,18 +125,18 @@ class SensitivityPropagator:
         start = time.perf_counter()
         states, sensitivities = grid_run.sensitivities(x0, p, dx0, dp)
         steps = int(grid_run.stats["nsteps"])
-        tension, t_x, t_p, _ = (np.asarray(v)
-                                for v in self._gradient(self.grid[None, :], states.T, p))
-        tension = tension.ravel()
-        derivatives = (np.einsum("nj,njk->nk", t_x.reshape(-1, 12), sensitivities)
-                       + t_p.reshape(-1, p.size) @ dp)
+        k = dx0.shape[1]
+        stacked = np.transpose(sensitivities, (1, 0, 2)).reshape(12, -1)  # output j: cols j k..
+        tension, derivatives, _ = (np.asarray(v) for v in self._gradient(
+            self.grid[None, :], states.T, p, stacked, dp[self._physical]))
+        tension, derivatives = tension.ravel(), derivatives.reshape(-1, k)
         minimum = minimum_tension(self.model, p, self.grid, states, step, tension)
         t0 = float(self.grid[minimum.start])
         t_min = self._stationary_time(minimum, states[minimum.start], p, step)
         x_min, s_min = step_run.sensitivities(states[minimum.start], p, t0, t_min - t0,
                                               sensitivities[minimum.start], dp)
-        _, g_x, g_p, _ = (np.asarray(v) for v in self._gradient(t_min, x_min, p))
-        minimum_derivatives = (g_x @ s_min + g_p @ dp).ravel()
+        minimum_derivatives = np.asarray(
+            self._gradient(t_min, x_min, p, s_min, dp[self._physical])[1]).ravel()
         return DirectionalTension(self.grid, states, tension, derivatives, minimum,
                                   minimum_derivatives, steps, time.perf_counter() - start, step)
 
@@ -148,9 +150,10 @@ class SensitivityPropagator:
         t0 = float(self.grid[minimum.start])  # x_start's time, not after the horizon's start
         low = max(minimum.t_s - 10 * MINIMUM_TIME_TOL_S, t0)
         high = min(minimum.t_s + 10 * MINIMUM_TIME_TOL_S, float(self.grid[-1]))
+        no_state, no_p = np.zeros((12, self.directions)), np.zeros((len(self._physical), self.directions))
 
         def rate(t: float) -> float:
-            return float(self._gradient(t, step(x_start, p, t0, t - t0), p)[3])
+            return float(self._gradient(t, step(x_start, p, t0, t - t0), p, no_state, no_p)[2])
 
         at_low, at_high = rate(low), rate(high)
         if at_low < 0.0 < at_high:
@@ -162,16 +165,23 @@ class SensitivityPropagator:
         return minimum.t_s
 
 
-def _tension_gradient(model: TetherModel) -> ca.Function:
-    """(t, x, p) -> (T, dT/dx (1, 12), dT/dp (1, len(p)), dT/dt along the dynamics), compiled
-    and cached like the integrators (fig07: 0.5 s a propagation in the virtual machine)."""
+def _tension_gradient(model: TetherModel, directions: int) -> ca.Function:
+    """(t, x, p, dx (12, k), dq (m, k)) -> (T, dT (1, k) = dT/dx dx + dT/dq dq, dT/dt along
+    the dynamics), q the m physical parameters (a study varies no environment data),
+    compiled and cached like the integrators (fig07: 0.5 s a propagation in the virtual
+    machine). The gradient by one reverse sweep, times the seeds, and without the
+    environment's ~370 parameters: fig07's 23 400 instructions instead of 94 700 for the
+    Jacobians in forward mode (0.1 s to convert at 4321 outputs, 0.16 s to evaluate)."""
     t, x, p, tension = model.t, model.x, model.params.symbol, model.tension_expr
-    outputs = [tension, ca.jacobian(tension, x), ca.jacobian(tension, p),
-               ca.jacobian(tension, t) + ca.jtimes(tension, x, model.ode_expr)]
-    names = (["t", "x", "p"], ["T", "dT_dx", "dT_dp", "dT_dt"])
-    key = ca.Function("tension_gradient", [t, x, p], outputs, *names).serialize()
-    function, _ = cached("tension_gradient", key, lambda jit: ca.Function(
-        "tension_gradient", [t, x, p], outputs, *names, jit))
+    physical = ca.vertcat(*[model.params.symbols[name] for name in model.params.physical_names])
+    dx, dp = ca.SX.sym("dx", 12, directions), ca.SX.sym("dp", physical.numel(), directions)
+    gradient = ca.jacobian(tension, ca.vertcat(t, x, physical))  # one reverse sweep
+    outputs = [tension, ca.mtimes(gradient[:, 1:], ca.vertcat(dx, dp)),
+               gradient[0] + ca.mtimes(gradient[:, 1:13], model.ode_expr)]
+    names = (["t", "x", "p", "dx", "dp"], ["T", "dT", "dT_dt"])
+    symbolic = ca.Function(f"tension_gradient{directions}", [t, x, p, dx, dp], outputs, *names)
+    function, _ = cached(symbolic.name(), model.identity(symbolic), lambda jit: ca.Function(
+        symbolic.name(), [t, x, p, dx, dp], outputs, *names, jit))
     return function
 
 

@@ -304,7 +304,7 @@ def _build(model: TetherModel, settings: IntegratorSettings, grid: list[float],
         # The scales are parameters, not constants: one compiled model serves every
         # initial state (Monte Carlo, sensitivities) without a rebuild.
         return _build_one_step(model, settings, ca.SX.sym("scales", 14), ca.SX.sym("y", 12))
-    dae, info = oracle(model, settings.method, derivatives=derivatives or directions > 0)
+    dae, info = oracle(model, settings.method, derivatives, directions)
     opts = {"reltol": settings.rtol, "abstol": settings.rtol,
             "max_num_steps": settings.max_num_steps}
     if settings.method == "idas":

@@ -42,28 +42,32 @@ _NAMES_IN, _NAMES_OUT = ["t", "x", "z", "p", "u"], ["ode", "alg", "quad", "zero"
 _BUILT: "weakref.WeakKeyDictionary[TetherModel, dict]" = weakref.WeakKeyDictionary()
 
 
-def oracle(model: TetherModel, method: str, derivatives: bool = False
+def oracle(model: TetherModel, method: str, derivatives: bool = False, directions: int = 0
            ) -> tuple[ca.Function, BuildInfo]:
     """The DAE Function an integrator of ``method`` ("idas" or "cvodes") is made around:
     (tau, y, zeta, P, u) -> (ode, alg, quad, zero) with P = (p, s, T_unit, residual unit,
     t0, h) (see the module docstring). ``derivatives``: with the exact forward derivative
-    (forward sensitivities) rather than the approximate Newton matrix. Built (compiled, or
-    loaded from the cache) once per model object."""
+    (forward sensitivities) rather than the approximate Newton matrix; ``directions`` = k > 1
+    adds the derivative along k directions at once (``fwd<k>_``), which CasADi's k forward
+    sensitivities call on every residual: without it CasADi calls ``fwd1_`` k times, each
+    evaluating the residual again (fig07, k = 4: 0.47 s instead of 0.23 s for 12 h). Built
+    (compiled, or loaded from the cache) once per model object."""
+    derivatives = derivatives or directions > 0
     built = _BUILT.setdefault(model, {})
-    if (method, derivatives) in built:  # this model's, made before in this process
-        function, info = built[(method, derivatives)]
+    if (method, derivatives, directions) in built:  # this model's, made before in this process
+        function, info = built[(method, derivatives, directions)]
         return function, BuildInfo(info.compiled, True if info.compiled else None, 0.0)
     name = f"tether_{method}" + ("_fwd" if derivatives else "")
     dae = _dae(model, method, name, central=False)
     if derivatives:
-        companions = [dae.forward(1)]
+        companions = [dae.forward(1)] + ([dae.forward(directions)] if directions > 1 else [])
     else:
         companions = [_newton_jacobian(dae, _dae(model, method, "central", central=True))]
     key = "\n".join(function.serialize() for function in (dae, *companions))
     external, info = cached_library(name, key, lambda: [dae, *companions])
     if external is None:  # the virtual machine: the same Functions
         external = dae if derivatives else _with_jacobian(dae, companions[0])
-    built[(method, derivatives)] = (external, info)
+    built[(method, derivatives, directions)] = (external, info)
     return external, info
 
 
