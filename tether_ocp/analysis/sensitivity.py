@@ -33,7 +33,7 @@ import numpy as np
 
 from tether_ocp.tables import write_csv, write_netcdf
 from tether_ocp.analysis.values import LIBRATION_VALUES, StudyValues
-from tether_ocp.integrators.compiled import cached
+from tether_ocp.integrators.compiled import DERIVATIVE_FLAGS, cached
 from tether_ocp.integrators.integration import (GridIntegrator, IntegratorSettings, Scaling,
                                                 Stepper)
 from tether_ocp.model import TetherModel
@@ -181,7 +181,7 @@ def _tension_gradient(model: TetherModel, directions: int) -> ca.Function:
     names = (["t", "x", "p", "dx", "dp"], ["T", "dT", "dT_dt"])
     symbolic = ca.Function(f"tension_gradient{directions}", [t, x, p, dx, dp], outputs, *names)
     function, _ = cached(symbolic.name(), model.identity(symbolic), lambda jit: ca.Function(
-        symbolic.name(), [t, x, p, dx, dp], outputs, *names, jit))
+        symbolic.name(), [t, x, p, dx, dp], outputs, *names, jit), DERIVATIVE_FLAGS)
     return function
 
 

@@ -48,6 +48,12 @@ and -O3 (fig05 order 16, 12 h: 4 % less than -O2, min of 300 interleaved runs; t
 5.5 s instead of 4.8 s); the cache key then names the processor, since the code runs only
 on its kind. Fused multiply-adds change roundings: check the accuracy of what is compiled
 so."""
+
+DERIVATIVE_FLAGS = ("-O1", "-march=native", "-fno-semantic-interposition")
+"""For the large derivative Functions of the sensitivities (the oracle's forward derivatives,
+the tension's gradient): fig07's cold build 37 -> 19 s against -O3 (-O2 takes as long),
+the four sensitivities as fast (0.30-0.31 s both, interleaved runs)."""
+
 _LOCK = threading.Lock()  # jit writes its sources into the working directory
 _warned = False
 _LOADED: OrderedDict[Path, ca.Function] = OrderedDict()  # in this process, by cache file

@@ -31,7 +31,7 @@ import weakref
 
 import casadi as ca
 
-from tether_ocp.integrators.compiled import HOST_FLAGS, BuildInfo, cached_library
+from tether_ocp.integrators.compiled import DERIVATIVE_FLAGS, BuildInfo, cached_library
 from tether_ocp.model import TetherModel
 
 EXTRA_PARAMETERS = 16
@@ -65,8 +65,8 @@ def oracle(model: TetherModel, method: str, derivatives: bool = False, direction
         companions = [_newton_jacobian(dae, _dae(model, method, "central", central=True))]
     key = "\n".join(function.serialize() for function in (dae, *companions))
     # the forward derivatives are arithmetic-bound like the Taylor loop: the host's fused
-    # multiply-adds and -O3 make fig07's four sensitivities 12 % cheaper (same cold build)
-    flags = {"flags": HOST_FLAGS} if derivatives else {}
+    # multiply-adds make fig07's four sensitivities 12 % cheaper
+    flags = {"flags": DERIVATIVE_FLAGS} if derivatives else {}
     external, info = cached_library(name, key, lambda: [dae, *companions], **flags)
     if external is None:  # the virtual machine: the same Functions
         external = dae if derivatives else _with_jacobian(dae, companions[0])
