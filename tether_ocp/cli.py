@@ -370,7 +370,7 @@ def _deploy(args: argparse.Namespace) -> int:
     from tether_ocp.deployment.solve import optimize_deployment
 
     for option, path in (("--out", args.out), ("--profile", args.profile)):
-        if path is not None and path.suffix != ".csv":
+        if not _suffix_ok(path, (".csv",)):
             return _fail(f"{option} {path}: must end in .csv")
     result = optimize_deployment(_load(args), progress=_progress)
     summary = result.summary()
@@ -378,10 +378,8 @@ def _deploy(args: argparse.Namespace) -> int:
         if args.summary:
             print(json.dumps(summary))
         return _fail(result.message)
-    for path, writer in ((args.profile, result.profile.to_csv), (args.out, result.to_csv)):
-        if path is not None:
-            writer(path)
-            print(f"wrote {path}", file=sys.stderr)
+    _write(args.profile, result.profile.to_csv)
+    _write(args.out, result.to_csv)
     if args.baselines or args.plot is not None:
         baselines = evaluate_baselines(result.problem, progress=_progress)
         for baseline in baselines:
@@ -390,8 +388,7 @@ def _deploy(args: argparse.Namespace) -> int:
         if args.plot is not None:
             from tether_ocp.deployment.plots import plot_deployment
 
-            plot_deployment(result, baselines, args.plot)
-            print(f"wrote {args.plot}", file=sys.stderr)
+            _write(args.plot, lambda path: plot_deployment(result, baselines, path))
     print(result.message, file=sys.stderr)
     if args.summary:
         print(json.dumps(summary))

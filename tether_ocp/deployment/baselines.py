@@ -86,15 +86,14 @@ class RuppGains:
         return cls(3.0 + omega**2, 2.0 * omega)
 
 
-def rupp_law(problem: DeploymentProblem, gains: RuppGains | None = None,
-             horizon_s: float | None = None) -> KnotProfile:
+def rupp_law(problem: DeploymentProblem) -> KnotProfile:
     """The deployment Rupp's law makes over the horizon, as knots every LAW_KNOT_STEP_S."""
     s = problem.settings
-    gains = gains or RuppGains.critically_damped(problem)
+    gains = RuppGains.critically_damped(problem)
     dynamics, n = problem.dynamics, problem.dynamics.mean_motion_rad_s
     m1, m2 = problem.scenario.satellites.m1_kg, problem.scenario.satellites.m2_kg
     reduced_mass, commanded = m1 * m2 / (m1 + m2), s.final_length_m
-    horizon = horizon_s or problem.horizon_s
+    horizon = problem.horizon_s
     count = max(2, math.ceil(horizon / LAW_KNOT_STEP_S))
     times = np.linspace(0.0, horizon, count + 1)
 
@@ -103,9 +102,7 @@ def rupp_law(problem: DeploymentProblem, gains: RuppGains | None = None,
                                          + 3 * commanded)
         return dynamics.acceleration_for_tension(t, x, length, rate, tension)
 
-    scale = np.concatenate([problem.state_scale, [s.final_length_m, s.max_rate_m_s]])
-    _, profile = dynamics.propagate(problem.initial_state, times, acceleration,
-                                    s.initial_length_m, s.ejection_speed_m_s, scale)
+    _, profile = problem.propagate(times, acceleration)
     return KnotProfile(times, *profile.T)
 
 
@@ -145,11 +142,10 @@ class BaselineResult:
         return figures
 
 
-def evaluate_baselines(problem: DeploymentProblem, output_step_s: float | None = None,
-                       progress=None) -> list[BaselineResult]:
-    """Both baselines over the problem's horizon (outputs every ``output_step_s``, by
-    default the scenario's), each with its figures."""
-    step = output_step_s or problem.scenario.propagation.output_step_s
+def evaluate_baselines(problem: DeploymentProblem, progress=None) -> list[BaselineResult]:
+    """Both baselines over the problem's horizon (at the scenario's output step), each with
+    its figures."""
+    step = problem.scenario.propagation.output_step_s
     horizon = problem.horizon_s
     results = []
     for name, build in (("constant deceleration", constant_deceleration),

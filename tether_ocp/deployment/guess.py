@@ -47,7 +47,7 @@ def built_in_starts(problem: DeploymentProblem) -> list[Start]:
         horizon = problem.horizon_s
         return [Start(f"{name}, over {horizon:.0f} s", braking, horizon),
                 Start(f"Rupp's tension law, over {horizon:.0f} s",
-                      lambda: rupp_law(problem, horizon_s=horizon), horizon)]
+                      lambda: rupp_law(problem), horizon)]
     first = min(_libration_period(problem), problem.horizon_s)
     return [Start(f"{name}, over {first:.0f} s", braking, first),
             Start(f"{name}, over {first / 2:.0f} s", braking, first / 2)]
@@ -65,10 +65,8 @@ def initial_guess(problem: DeploymentProblem, nlp: CollocationNLP, start: Start)
     s = problem.settings
     profile = start.profile()
     points = nlp.point_times(start.t_f_s)
-    scale = np.concatenate([problem.state_scale, [s.final_length_m, s.max_rate_m_s]])
-    states, lengths = problem.dynamics.propagate(
-        problem.initial_state, points, lambda t, x, length, rate: profile.symbolic(t)[2],
-        s.initial_length_m, s.ejection_speed_m_s, scale)
+    states, lengths = problem.propagate(points,
+                                        lambda t, x, length, rate: profile.symbolic(t)[2])
     values = lengths[nlp.mesh_indices].T
     jerk = np.diff(values[2]) / np.diff(points[nlp.mesh_indices])
     return Guess(start.name, start.t_f_s, states.T, values,

@@ -73,6 +73,15 @@ class DeploymentProblem:
         return np.repeat([np.linalg.norm(x0[0:3]), np.linalg.norm(x0[3:6]), s.final_length_m,
                           swing], 3)
 
+    def propagate(self, times_s: np.ndarray, acceleration) -> tuple[np.ndarray, np.ndarray]:
+        """The dynamics from the initial state, L(0) and the ejection speed, driven by
+        L'' = acceleration(t, x, L, L') (:meth:`DeploymentDynamics.propagate`, the states
+        scaled by :attr:`state_scale`, L_f and the rate limit)."""
+        s = self.settings
+        scale = np.concatenate([self.state_scale, [s.final_length_m, s.max_rate_m_s]])
+        return self.dynamics.propagate(self.initial_state, times_s, acceleration,
+                                       s.initial_length_m, s.ejection_speed_m_s, scale)
+
     @property
     def final_libration_bounds(self) -> np.ndarray:
         """Bounds on abs(alpha), abs(beta) (rad) and abs(alpha'), abs(beta') (rad/s) at t_f."""

@@ -24,6 +24,7 @@ import numpy as np
 from numpy.polynomial import polynomial
 
 from tether_ocp.parameters import Parameter
+from tether_ocp.tables import write_csv
 
 PROFILE_COLUMNS = ("t_s", "length_m", "length_rate_m_s", "length_accel_m_s2")
 """The columns of a profile file, in the order they are written."""
@@ -101,10 +102,6 @@ class KnotProfile:
     def knots(self) -> np.ndarray:
         """(K, 4) the knots: t_s, length_m, length_rate_m_s, length_accel_m_s2 (read-only)."""
         return self._knots
-
-    @property
-    def initial_length_m(self) -> float:
-        return float(self._knots[0, 1])
 
     @property
     def final_length_m(self) -> float:
@@ -187,8 +184,7 @@ class KnotProfile:
     def to_csv(self, path: str | PathLike) -> None:
         """Write the knots as CSV (header row :data:`PROFILE_COLUMNS`, 17 digits, so
         reading the file back gives the same profile)."""
-        np.savetxt(path, self._knots, delimiter=",", header=",".join(PROFILE_COLUMNS),
-                   comments="", fmt="%.17g")
+        write_csv(path, dict(zip(PROFILE_COLUMNS, self._knots.T)))
 
 
 def read_profile(path: str | PathLike) -> KnotProfile:

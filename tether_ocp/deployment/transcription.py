@@ -44,7 +44,6 @@ import numpy as np
 from tether_ocp.deployment.problem import DeploymentProblem
 from tether_ocp.deployment.profile import KnotProfile
 
-SCHEMES = ("radau",)
 LENGTH_FLOOR = 1e-3
 """0 < L is imposed as L >= LENGTH_FLOOR * L0."""
 GRADED_SPAN_EJECTIONS = 10.0
@@ -59,9 +58,8 @@ class Transcription:
     Parameters
     ----------
     intervals : mesh intervals N (the [deployment] ``intervals`` key).
-    degree : degree of the state polynomials (collocation points per interval).
-    scheme : collocation points: ``"radau"`` (Gauss-Radau IIA), whose last point is the
-        interval's end, where the next interval starts.
+    degree : degree of the state polynomials (Gauss-Radau IIA collocation points per
+        interval: the last is the interval's end, where the next interval starts).
     graded_share : the share of the intervals in the graded first part of the mesh.
     jerk_regularization : weight of the mean of (L'''/max jerk)^2 added to a min-time
         objective t_f / t_ref.
@@ -69,7 +67,6 @@ class Transcription:
 
     intervals: int = 80
     degree: int = 3
-    scheme: str = "radau"
     graded_share: float = 0.25
     jerk_regularization: float = 1e-3
 
@@ -78,8 +75,6 @@ class Transcription:
             raise ValueError(f"intervals = {self.intervals}: must be >= 4")
         if not 1 <= self.degree <= 9:
             raise ValueError(f"degree = {self.degree}: must be in [1, 9]")
-        if self.scheme not in SCHEMES:
-            raise ValueError(f"scheme = {self.scheme!r}: must be one of {', '.join(SCHEMES)}")
         if not 0 <= self.graded_share < 1:
             raise ValueError(f"graded_share = {self.graded_share}: must be in [0, 1)")
         if self.jerk_regularization < 0:
@@ -92,7 +87,6 @@ class Mesh:
     Attributes
     ----------
     offset, share : (N+1,) the two parts of each mesh time.
-    first_part_s : t_1, the end of the graded part (0 without one).
     """
 
     def __init__(self, problem: DeploymentProblem, transcription: Transcription):
@@ -100,15 +94,15 @@ class Mesh:
         t_a = problem.ejection_time_s
         graded = round(transcription.graded_share * n) if t_a is not None else 0
         first = np.zeros(1)
-        self.first_part_s = 0.0
+        first_part_s = 0.0  # t_1, the end of the graded part
         if graded:
             fastest = (s.final_length_m - s.initial_length_m) / s.max_rate_m_s
-            self.first_part_s = min(GRADED_SPAN_EJECTIONS * t_a, 0.5 * fastest)
-            first = t_a * np.expm1(np.log1p(self.first_part_s / t_a)
+            first_part_s = min(GRADED_SPAN_EJECTIONS * t_a, 0.5 * fastest)
+            first = t_a * np.expm1(np.log1p(first_part_s / t_a)
                                    * np.arange(graded + 1) / graded)
-            first[-1] = self.first_part_s
+            first[-1] = first_part_s
         u = np.linspace(0.0, 1.0, n - graded + 1)[1:]
-        self.offset = np.concatenate([first, self.first_part_s * (1 - u)])
+        self.offset = np.concatenate([first, first_part_s * (1 - u)])
         self.share = np.concatenate([np.zeros(graded + 1), u])
 
     def times(self, t_f):
@@ -210,7 +204,7 @@ class CollocationNLP:
         s, n, deg = problem.settings, transcription.intervals, transcription.degree
         self._t_ref = t_f_scale_s
         self.mesh = Mesh(problem, transcription)
-        self._tau = np.array(ca.collocation_points(deg, transcription.scheme))
+        self._tau = np.array(ca.collocation_points(deg, "radau"))
         self._points = np.concatenate([[0.0], self._tau])
         self._state_scale = problem.state_scale
         self._profile_scale = np.array([s.final_length_m, s.max_rate_m_s, s.max_accel_m_s2])

@@ -24,6 +24,7 @@ from tether_ocp.deployment.problem import DeploymentProblem
 from tether_ocp.deployment.profile import KnotProfile
 from tether_ocp.scenario import scenario_from_dict
 from tether_ocp.simulation import simulate
+from tether_ocp.tables import write_csv
 from tether_ocp.trajectory import Trajectory
 
 VERIFY_TOLERANCE = 1e-3
@@ -83,9 +84,7 @@ class ProfileRun:
 
     def to_csv(self, path) -> None:
         """Write :meth:`columns` as CSV with a header row (17 digits)."""
-        table = self.columns()
-        np.savetxt(path, np.column_stack(list(table.values())), delimiter=",",
-                   header=",".join(table), comments="", fmt="%.17g")
+        write_csv(path, self.columns())
 
 
 def propagate_profile(problem: DeploymentProblem, profile: KnotProfile, horizon_s: float,
