@@ -31,12 +31,9 @@ import weakref
 
 import casadi as ca
 
-from tether_ocp.integrators.compiled import DERIVATIVE_FLAGS, BuildInfo, cached_library
+from tether_ocp.integrators.compiled import (DERIVATIVE_FLAGS, PORTABLE_FLAGS, BuildInfo,
+                                             cached_library)
 from tether_ocp.model import TetherModel
-
-EXTRA_PARAMETERS = 16
-"""Parameters of the oracle after the model's: the 12 state scales, the tension unit, the
-residual's unit, t0 and h."""
 
 _NAMES_IN, _NAMES_OUT = ["t", "x", "z", "p", "u"], ["ode", "alg", "quad", "zero"]
 _BUILT: "weakref.WeakKeyDictionary[TetherModel, dict]" = weakref.WeakKeyDictionary()
@@ -56,18 +53,19 @@ def oracle(model: TetherModel, method: str, derivatives: bool = False, direction
     built = _BUILT.setdefault(model, {})
     if (method, derivatives, directions) in built:  # this model's, made before in this process
         function, info = built[(method, derivatives, directions)]
-        return function, BuildInfo(info.compiled, True if info.compiled else None, 0.0)
+        return function, info.reused()
     name = f"tether_{method}" + ("_fwd" if derivatives else "")
     dae = _dae(model, method, name, central=False)
     if derivatives:
         companions = [dae.forward(1)] + ([dae.forward(directions)] if directions > 1 else [])
     else:
         companions = [_newton_jacobian(dae, _dae(model, method, "central", central=True))]
-    key = "\n".join(function.serialize() for function in (dae, *companions))
+    # the names say which derivatives the library holds (fwd1_, fwd4_, jac_)
+    key = "\n".join(model.identity(function) for function in (dae, *companions))
     # the forward derivatives are arithmetic-bound like the Taylor loop: the host's fused
     # multiply-adds make fig07's four sensitivities 12 % cheaper
-    flags = {"flags": DERIVATIVE_FLAGS} if derivatives else {}
-    external, info = cached_library(name, key, lambda: [dae, *companions], **flags)
+    flags = DERIVATIVE_FLAGS if derivatives else PORTABLE_FLAGS
+    external, info = cached_library(name, key, lambda: [dae, *companions], flags)
     if external is None:  # the virtual machine: the same Functions
         external = dae if derivatives else _with_jacobian(dae, companions[0])
     built[(method, derivatives, directions)] = (external, info)

@@ -176,7 +176,7 @@ class _Expansion:
             squares.append(2 * half + (a[k // 2] * a[k // 2] if k % 2 == 0 else 0))
         return squares[k]
 
-    def _product(self, index: int, sources: list, k: int):
+    def _product(self, sources: list, k: int):
         """Coefficient k of value[sources[0]] * value[sources[1]], both series."""
         a, b = (self.value[s] for s in sources)
         (base, steps), (base_b, steps_b) = (self.scaling.get(s, (s, ())) for s in sources)
@@ -201,7 +201,7 @@ class _Expansion:
             return factor * a[k]
         if name == "mul":
             if isinstance(a, list) and isinstance(args[1], list):
-                return self._product(index, sources, k)
+                return self._product(sources, k)
             constant, s = (a, 1) if not isinstance(a, list) else (args[1], 0)
             if k == 0:
                 self._scaled(index, sources[s], ca.OP_MUL, constant)
