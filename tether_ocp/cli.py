@@ -208,25 +208,20 @@ def _progress(message: str) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    if args.out is not None and args.out.suffix not in OUTPUT_SUFFIXES:
-        return _fail(f"--out {args.out}: unknown file type {args.out.suffix!r}; use "
-                     + " or ".join(OUTPUT_SUFFIXES))
+    if not _suffix_ok(args.out, OUTPUT_SUFFIXES):
+        return _unknown_output(args.out)
     scenario = _load(args)
     if scenario.deployment is not None and scenario.tether.profile is None:
         _progress(f"note: [deployment] is designed by `tether-ocp deploy`; run propagates the "
                   f"tether as [tether] gives it ({scenario.tether.length_m:g} m)")
     trajectory = simulate(scenario, on_slack="continue" if args.continue_on_slack else None,
                           progress=_progress)
-
-    if args.out is not None:
-        writer = trajectory.to_csv if args.out.suffix == ".csv" else trajectory.to_netcdf
-        writer(args.out)
-        print(f"wrote {args.out}", file=sys.stderr)
+    _write(args.out, trajectory.to_csv if _suffix_ok(args.out, (".csv",))
+           else trajectory.to_netcdf)
     if args.plot is not None:
         from tether_ocp.plots import plot_trajectory
 
-        plot_trajectory(trajectory, args.plot)
-        print(f"wrote {args.plot}", file=sys.stderr)
+        _write(args.plot, lambda path: plot_trajectory(trajectory, path))
     print(trajectory.message, file=sys.stderr)
     if args.summary:
         print(json.dumps(trajectory.summary()))
@@ -235,14 +230,12 @@ def _run(args: argparse.Namespace) -> int:
 
 def _correction(args: argparse.Namespace) -> int:
     scenario = _load(args)
-    metric = args.metric or (scenario.propagation.state_correction
-                             if scenario.propagation.state_correction != "off" else "paper")
-    runs = compare_correction(scenario, metric, progress=_progress)
+    runs = compare_correction(scenario, args.metric, progress=_progress)
     if args.plot is not None:
         from tether_ocp.plots import plot_correction_comparison
 
-        plot_correction_comparison(runs["without"], runs["with"], args.plot)
-        print(f"wrote {args.plot}", file=sys.stderr)
+        _write(args.plot, lambda path: plot_correction_comparison(runs["without"],
+                                                                  runs["with"], path))
     for label, trajectory in runs.items():
         summary = trajectory.summary()
         print(f"{label} correction: max length error {summary['length_error_max_m']:.3g} m, "
@@ -275,8 +268,7 @@ def _sensitivity(args: argparse.Namespace) -> int:
     from tether_ocp.analysis.sensitivity import tension_sensitivity
 
     if not _suffix_ok(args.out, OUTPUT_SUFFIXES):
-        return _fail(f"--out {args.out}: unknown file type {args.out.suffix!r}; use "
-                     + " or ".join(OUTPUT_SUFFIXES))
+        return _unknown_output(args.out)
     result = tension_sensitivity(_load(args), args.wrt or DEFAULT_WRT,
                                  integrator=args.integrator, progress=_progress)
     _write(args.out, result.to_csv if _suffix_ok(args.out, (".csv",)) else result.to_netcdf)
@@ -331,7 +323,8 @@ def _sweep(args: argparse.Namespace) -> int:
         if isinstance(executor, DaskExecutor):
             executor.close()
     summary = result.summary()
-    _write(args.out, lambda path: None)  # written as the samples finished
+    if args.out is not None:  # written as the samples finished
+        print(f"wrote {args.out}", file=sys.stderr)
     _plot(args.plot, "plot_sweep", result)
     interval = summary[f"slack_probability_ci{round(100 * CONFIDENCE)}"]
     print(f"slack in {summary['slack_samples']} of {summary['evaluated']} samples: probability "
@@ -347,6 +340,11 @@ def _sweep(args: argparse.Namespace) -> int:
 
 def _suffix_ok(path: Path | None, suffixes: tuple[str, ...]) -> bool:
     return path is None or path.suffix in suffixes
+
+
+def _unknown_output(path: Path) -> int:
+    return _fail(f"--out {path}: unknown file type {path.suffix!r}; use "
+                 + " or ".join(OUTPUT_SUFFIXES))
 
 
 def _write(path: Path | None, writer: Callable[[Path], None]) -> None:

@@ -81,8 +81,7 @@ def paper_figure(key: str, scenarios: str | Path,
     title = f"AIAA 2004-5311 Fig. {int(key[3:])}"
     if spec.layout == "correction":
         (scenario,) = loaded.values()
-        metric = scenario.propagation.state_correction
-        runs = compare_correction(scenario, metric if metric != "off" else "paper", progress)
+        runs = compare_correction(scenario, progress=progress)
         return correction_figure(runs["without"], runs["with"], title), runs
     runs = {stem: simulate(scenario, progress=progress) for stem, scenario in loaded.items()}
     if spec.layout == "portrait":

@@ -354,10 +354,14 @@ def simulate(
     return trajectory
 
 
-def compare_correction(scenario: Scenario, metric: str,
+def compare_correction(scenario: Scenario, metric: str | None = None,
                        progress: Callable[[str], None] | None = None) -> dict[str, Trajectory]:
     """The scenario run without and with state correction (the paper's Fig. 10):
-    ``{"without": ..., "with": ...}``, both carried on past a slack tether."""
+    ``{"without": ..., "with": ...}``, both carried on past a slack tether. ``metric``:
+    the correction's; default the scenario's, or ``"paper"`` if it has none."""
+    if metric is None:
+        chosen = scenario.propagation.state_correction
+        metric = chosen if chosen != "off" else "paper"
     settings = {"without": "off", "with": metric}
     return {label: simulate(scenario.updated({"propagation": {"state_correction": setting}}),
                             on_slack="continue", progress=progress)
