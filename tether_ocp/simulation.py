@@ -23,7 +23,7 @@ from tether_ocp.environment.ephemeris import Ephemeris
 from tether_ocp.forces import (Drag, Geopotential, PointMassGravity, SolarRadiationPressure,
                                ThirdBodyGravity)
 from tether_ocp.environment.gravity_models import load_gravity_model
-from tether_ocp.integrators.compiled import BuildInfo, compiler
+from tether_ocp.integrators.compiled import BuildInfo, all_cached, compiler
 from tether_ocp.integrators.integration import (AUTO, GridIntegrator, IntegratorSettings,
                                                 Scaling, Stepper, UnsupportedModelError,
                                                 auto_method, check_supported)
@@ -345,7 +345,7 @@ def simulate(
         model, p, run.times, run.states, scenario=scenario, advance=run.advance,
         slack_t_s=run.slack_t_s, stopped_at_slack=run.stopped_at_slack,
         steps=run.steps, wall_s=run.wall_s, build_s=propagator.build_s,
-        corrections=run.corrections, cache_hit=_cache_hit(propagator.builds),
+        corrections=run.corrections, cache_hit=all_cached(propagator.builds),
         tension_N=run.tension_N, integrator=method,
     )
     warning = trajectory.accuracy_warning()
@@ -366,12 +366,6 @@ def compare_correction(scenario: Scenario, metric: str | None = None,
     return {label: simulate(scenario.updated({"propagation": {"state_correction": setting}}),
                             on_slack="continue", progress=progress)
             for label, setting in settings.items()}
-
-
-def _cache_hit(builds: list[BuildInfo]) -> bool | None:
-    """True if every compiled Function came from the cache; None if nothing was compiled."""
-    compiled = [b for b in builds if b.compiled]
-    return all(b.cache_hit for b in compiled) if compiled else None
 
 
 def _propagate_with_correction(model, steppers, correction, x0, p, grid, every):

@@ -76,10 +76,11 @@ class Envelope:
     magnitude: np.ndarray
     info: dict[str, Any] = field(default_factory=dict)
 
-    def points(self) -> np.ndarray:
-        """(K, 2) the boundary points (the plane's two values there); NaN where open."""
+    def points(self, open_at: float = np.nan) -> np.ndarray:
+        """(K, 2) the boundary points (the plane's two values there); where a direction is
+        open, the point at magnitude ``open_at`` (default NaN)."""
         angle = np.radians(self.direction_deg)
-        reach = np.where(np.isfinite(self.magnitude), self.magnitude, np.nan)
+        reach = np.where(np.isfinite(self.magnitude), self.magnitude, open_at)
         return self.center + reach[:, None] * np.column_stack([np.cos(angle), np.sin(angle)])
 
     def columns(self) -> dict[str, np.ndarray]:
@@ -101,8 +102,7 @@ class Envelope:
             "margin_N": self.margin_N, "directions": int(self.direction_deg.size),
             "magnitude_min": float(finite.min()) if finite.size else None,
             "magnitude_min_direction_deg": (float(self.direction_deg[np.argmin(
-                np.where(np.isfinite(self.magnitude), self.magnitude, np.inf))])
-                if finite.size else None),
+                self.magnitude)]) if finite.size else None),  # open directions are inf
             "magnitude_max": float(finite.max()) if finite.size else None,
             "open_directions_deg": [float(d) for d in open_],
             "max_magnitude": self.max_magnitude, "scan_step": self.scan_step,

@@ -43,10 +43,7 @@ def envelope_figure(envelope: "Envelope") -> Figure:
     """The safe region in the plane: the boundary point on each direction, joined and
     filled; a direction with no crossing is drawn to the scan limit (an open circle)."""
     first, second = envelope.names
-    reach = np.where(np.isfinite(envelope.magnitude), envelope.magnitude, envelope.max_magnitude)
-    angle = np.radians(envelope.direction_deg)
-    x = envelope.center[0] + reach * np.cos(angle)
-    y = envelope.center[1] + reach * np.sin(angle)
+    x, y = envelope.points(open_at=envelope.max_magnitude).T
     fig, ax = plt.subplots(figsize=(6.5, 6))
     ax.fill(x, y, color="tab:green", alpha=0.25, label=f"tension > {envelope.margin_N:g} N")
     ax.plot(np.append(x, x[0]), np.append(y, y[0]), color="tab:green", lw=1.0)
@@ -62,7 +59,7 @@ def envelope_figure(envelope: "Envelope") -> Figure:
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
     ax.set_title(f"{envelope.scenario}: safe initial {envelope.plane} "
-                 f"({len(angle)} directions)", fontsize=10)
+                 f"({envelope.direction_deg.size} directions)", fontsize=10)
     fig.tight_layout()
     return fig
 

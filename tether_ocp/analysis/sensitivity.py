@@ -33,7 +33,7 @@ import numpy as np
 
 from tether_ocp.tables import write_csv, write_netcdf
 from tether_ocp.analysis.values import LIBRATION_VALUES, StudyValues
-from tether_ocp.integrators.compiled import DERIVATIVE_FLAGS, cached
+from tether_ocp.integrators.compiled import DERIVATIVE_FLAGS, all_cached, cached
 from tether_ocp.integrators.integration import (GridIntegrator, IntegratorSettings, Scaling,
                                                 Stepper)
 from tether_ocp.model import TetherModel
@@ -90,12 +90,11 @@ class SensitivityPropagator:
         if integrator not in DERIVATIVE_INTEGRATORS:
             raise ValueError(f"derivative integrator {integrator!r}: must be one of "
                              + ", ".join(DERIVATIVE_INTEGRATORS))
-        self.scenario, self.directions = scenario, directions
+        self.directions = directions
         self.model = model if model is not None else build_model(scenario)
         self.settings = IntegratorSettings(integrator, scenario.propagation.rtol_for(integrator),
                                            "adams")
         self.grid = output_grid(scenario.propagation.duration_s, scenario.propagation.output_step_s)
-        self.build_s = 0.0
         self.cache_hit: bool | None = None
         self._integrators: tuple[GridIntegrator, Stepper, Stepper] | None = None
         self._gradient = _tension_gradient(self.model, directions)
@@ -106,14 +105,11 @@ class SensitivityPropagator:
         """(grid integrator with sensitivities, plain step, step with sensitivities) for the
         scales of one initial state; built (compiled, cached) on the first call."""
         if self._integrators is None:
-            start = time.perf_counter()
             model, settings, k = self.model, self.settings, self.directions
             self._integrators = (GridIntegrator(model, settings, self.grid, scaling, directions=k),
                                  Stepper(model, settings, scaling),
                                  Stepper(model, settings, scaling, directions=k))
-            self.build_s = time.perf_counter() - start
-            compiled = [i.build_info for i in self._integrators if i.build_info.compiled]
-            self.cache_hit = all(b.cache_hit for b in compiled) if compiled else None
+            self.cache_hit = all_cached([i.build_info for i in self._integrators])
         return tuple(i.with_scaling(scaling) for i in self._integrators)
 
     def __call__(self, x0: np.ndarray, p: np.ndarray, dx0: np.ndarray,
@@ -267,11 +263,12 @@ def tension_sensitivity(scenario: Scenario, wrt: Sequence[str] = DEFAULT_WRT, *,
     """
     say = progress or (lambda message: None)
     start = time.perf_counter()
-    propagator = SensitivityPropagator(scenario, len(wrt), integrator=integrator)
-    values = StudyValues(scenario, propagator.model)
+    model = build_model(scenario)
+    values = StudyValues(scenario, model)
     wrt = values.require(wrt)
     x0, p, dx0, dp = values.linearised(wrt)
-    require_taut(scenario, propagator.model, x0, p)
+    require_taut(scenario, model, x0, p)  # before the derivative Functions are compiled
+    propagator = SensitivityPropagator(scenario, len(wrt), integrator=integrator, model=model)
     say(f"{scenario.name}: {len(wrt)} forward sensitivities with {integrator} rtol "
         f"{propagator.settings.rtol:g}, {len(propagator.grid)} outputs")
     run = propagator(x0, p, dx0, dp)

@@ -86,12 +86,12 @@ class StudyValues:
         symbolic = any(isinstance(v, (ca.SX, ca.MX)) for v in values.values())
         if symbolic:
             p = ca.vertcat(*[chosen[name] for name in self.model.params.names])
-            libration = tuple(chosen[name] * (math.pi / 180.0 if name.endswith("_deg") else 1.0)
-                              for name in LIBRATION_VALUES)
         else:
-            p = np.array([float(chosen[name]) for name in self.model.params.names])
-            libration = tuple(math.radians(chosen[name]) if name.endswith("_deg")
-                              else float(chosen[name]) for name in LIBRATION_VALUES)
+            p = self.model.params.values({name: value for name, value in values.items()
+                                          if name not in LIBRATION_VALUES})
+        # math.radians is this product, bit for bit; it serves symbols too
+        libration = tuple(chosen[name] * (math.pi / 180.0 if name.endswith("_deg") else 1.0)
+                          for name in LIBRATION_VALUES)
         return initial_state(self.scenario, self.model, p, libration), p
 
     def linearised(self, names: Sequence[str], at: Sequence[float] | None = None):

@@ -73,6 +73,12 @@ class BuildInfo:
         return BuildInfo(self.compiled, True if self.compiled else None, 0.0)
 
 
+def all_cached(builds: Sequence[BuildInfo]) -> bool | None:
+    """True if every compiled Function came from the cache; None if nothing was compiled."""
+    compiled = [b for b in builds if b.compiled]
+    return all(b.cache_hit for b in compiled) if compiled else None
+
+
 def compiler() -> str | None:
     """The C compiler command, or None (then the virtual machine is used)."""
     if os.environ.get("TETHER_OCP_COMPILE", "1") == "0":
