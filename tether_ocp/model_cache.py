@@ -25,7 +25,7 @@ from functools import lru_cache
 
 import casadi as ca
 
-from tether_ocp.integrators.compiled import cache_dir, compiler
+from tether_ocp.integrators.compiled import cache_dir, compiler, stored
 from tether_ocp.model import TetherModel
 
 DATA_KEYS = {
@@ -76,10 +76,8 @@ def cached_model(key: str, make: Callable[[ca.Function | None], TetherModel]) ->
     model = make(None)
     model.structure_key = key
     if keep:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        partial = path.with_suffix(f".{os.getpid()}.tmp")
-        model.core.save(str(partial))
-        partial.replace(path)  # atomic: a concurrent reader sees the whole file or none
+        with stored(path) as partial:
+            model.core.save(str(partial))
     _CORES[key] = model.core
     return model
 

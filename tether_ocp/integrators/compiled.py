@@ -100,6 +100,20 @@ def cache_dir() -> Path:
     return Path(os.environ.get("TETHER_OCP_CACHE", Path.home() / ".cache" / "tether_ocp"))
 
 
+@contextmanager
+def stored(path: Path) -> Iterator[Path]:
+    """A temporary file beside ``path`` to write, moved onto ``path`` when the block ends
+    (atomic: a concurrent reader sees the whole file or none; removed if the block fails)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    partial = path.with_suffix(f".{os.getpid()}.tmp")
+    try:
+        yield partial
+    except BaseException:
+        partial.unlink(missing_ok=True)
+        raise
+    partial.replace(path)
+
+
 def cached(name: str, key_material: str, build: Callable[[dict], ca.Function],
            flags: tuple[str, ...] = PORTABLE_FLAGS) -> tuple[ca.Function, BuildInfo]:
     """A compiled Function from the cache, or built with ``build(jit_options)`` and stored.
@@ -124,9 +138,8 @@ def cached(name: str, key_material: str, build: Callable[[dict], ca.Function],
             return _load(path), BuildInfo(True, True, time.perf_counter() - start)
         except RuntimeError:  # a truncated or foreign file: rebuild it
             path.unlink(missing_ok=True)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    partial = path.with_suffix(f".{os.getpid()}.tmp")
-    with tempfile.TemporaryDirectory(prefix="tether_ocp_jit_") as scratch, _inside(scratch):
+    with stored(path) as partial, tempfile.TemporaryDirectory(
+            prefix="tether_ocp_jit_") as scratch, _inside(scratch):
         try:
             function = build(_jit_options(cc, flags))
         except RuntimeError:
@@ -135,7 +148,6 @@ def cached(name: str, key_material: str, build: Callable[[dict], ca.Function],
             function = build(_jit_options(cc, COMPILER_FLAGS))
         function.save(str(partial))  # embeds the compiled library
         del function  # CasADi removes its scratch files while they still exist
-    partial.replace(path)  # atomic: a concurrent reader sees the whole file or none
     return _load(path), BuildInfo(True, False, time.perf_counter() - start)
 
 
@@ -162,9 +174,8 @@ def cached_library(name: str, key_material: str, build: Callable[[], Sequence[ca
         return _LOADED[path], BuildInfo(True, True, time.perf_counter() - start)
     hit = path.exists()
     if not hit:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        partial = path.with_suffix(f".{os.getpid()}.tmp")
-        with tempfile.TemporaryDirectory(prefix="tether_ocp_cc_") as scratch:
+        with stored(path) as partial, tempfile.TemporaryDirectory(
+                prefix="tether_ocp_cc_") as scratch:
             generator = ca.CodeGenerator(f"{name}.c")
             for function in build():
                 generator.add(function)
@@ -176,7 +187,6 @@ def cached_library(name: str, key_material: str, build: Callable[[], Sequence[ca
                     break
             if done.returncode != 0:
                 raise RuntimeError(f"{cc} failed on {name}: {done.stderr.strip()[-2000:]}")
-        partial.replace(path)  # atomic: a concurrent reader sees the whole file or none
     external = ca.external(name, str(path))
     _keep(path, external)
     return external, BuildInfo(True, hit, time.perf_counter() - start)
