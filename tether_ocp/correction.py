@@ -110,7 +110,8 @@ class StateCorrection:
         outputs = [x + dx_final, dx_final, ca.horzcat(*residuals), ca.horzcat(*steps)]
         inputs = [x, t, p, scales]
         names = (["x", "t", "p", "scales"], ["x_corrected", "dx", "residuals", "steps"])
-        key = ca.Function("state_correction", inputs, outputs, *names).serialize()
+        key = (model.identity(ca.Function("state_correction", inputs, outputs, *names))
+               + f"\nmetric {metric}")
         self.function, self.build_info = cached(
             "state_correction", key,
             lambda jit: ca.Function("state_correction", inputs, outputs, *names, jit))

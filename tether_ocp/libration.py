@@ -102,6 +102,6 @@ def libration_angles(r_cm: np.ndarray, v_cm: np.ndarray, d: np.ndarray) -> tuple
     the definition of :func:`libration_state`."""
     r_cm, v_cm, d = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (r_cm, v_cm, d))
     alpha, beta = (np.degrees(np.asarray(angle).ravel()) for angle in
-                   _angles_function().map(r_cm.shape[0])(r_cm.T, v_cm.T, d.T))
+                   _angles_function()(r_cm.T, v_cm.T, d.T))  # columns: evaluated for each
     alpha = np.where(alpha <= -180.0, alpha + 360.0, alpha)
     return alpha, beta

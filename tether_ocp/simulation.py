@@ -248,7 +248,8 @@ class Propagator:
             self._correction = StateCorrection(model, prop.state_correction, own)
             self.builds.append(self._correction.build_info)
             every = self._correction_every()
-            for n in {every, (len(self.grid) - 1) % every} - {0}:
+            intervals = len(self.grid) - 1  # the stretches _propagate_with_correction takes
+            for n in {min(every, intervals), intervals % every} - {0}:
                 self._steppers[n] = Stepper(model, settings, own, outputs=n)
                 self.builds.append(self._steppers[n].build_info)
         self._stepper = Stepper(model, settings, own)  # between outputs: slack, minimum tension
