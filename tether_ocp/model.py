@@ -109,8 +109,7 @@ class TetherModel:
         converges, never what it converges to, and the Jacobian of fig07's DAE costs 856
         instructions instead of 52 000 (its compilation 1.5 s instead of 12)."""
         xdot, alg = self._central
-        tension = -ca.substitute(alg, self.z, 0) / ca.jacobian(alg, self.z)
-        return xdot, alg, ca.substitute(xdot, self.z, tension)
+        return xdot, alg, _eliminate_tension(xdot, alg, self.z)[2]
 
     # ----------------------------------------------------------------- helpers
     def _build_core(self, length: LengthProfile) -> ca.Function:
@@ -142,14 +141,13 @@ class TetherModel:
         if all(u is not None for u in potentials) and not ca.depends_on(length_expr, t):
             energy = (0.5 * m * ca.dot(v_cm, v_cm) + 0.5 * (m1 * m2 / m) * ca.dot(d_dot, d_dot)
                       + m1 * potentials[0] + m2 * potentials[1])
-        slope = ca.jacobian(algebraic[0], z)  # -|d|^2/(L m mu (1-mu)), never 0 for L > 0
-        tension = -ca.substitute(algebraic[0], z, 0) / slope
+        slope, tension, ode = _eliminate_tension(xdot, algebraic[0], z)
         y = ca.SX.sym("y", 12)  # read as (r_cm, v_cm, d, d')
         from_relative = (y if self.layout == "relative"
                          else ca.vertcat(*_relative_to_satellites(y, m2 / m)))
         return ca.Function(
             "tether_model", [t, x, z, self.params.symbol, y],
-            [xdot, algebraic[0], slope, tension, ca.substitute(xdot, z, tension), a_cm,
+            [xdot, algebraic[0], slope, tension, ode, a_cm,
              constraint_position, length_expr, ca.vertcat(r1, v1, r2, v2),
              ca.vertcat(r_cm, v_cm, d, d_dot), from_relative, central_xdot, algebraic[1],
              energy],
@@ -271,6 +269,14 @@ def declarations(m1_kg: float, m2_kg: float, forces1: Sequence[Force], forces2: 
         declared.extend(part.parameters)
         symbols.update(part.symbols)
     return declared, symbols
+
+
+def _eliminate_tension(xdot: ca.SX, alg: ca.SX, z: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
+    """(d alg/dT, T, the ODE): the tension solved from the algebraic equation, linear in T
+    (its slope -|d|^2/(L m mu (1-mu)) is never 0 for L > 0), and put into xdot."""
+    slope = ca.jacobian(alg, z)
+    tension = -ca.substitute(alg, z, 0) / slope
+    return slope, tension, ca.substitute(xdot, z, tension)
 
 
 def _relative_to_satellites(y, mu):
