@@ -232,14 +232,15 @@ def optimize_deployment(scenario: Scenario, transcription: Transcription | None 
         return _unsolved(problem, transcription, solver, attempts, nlp, answer, solution, stats)
     profile = solution.knots()
     verification = None
-    times = solution.times_s
     if verify_optimum:
         say(f"re-simulating the optimum with IDAS over {solution.t_f_s:.1f} s")
         verification = verify(problem, profile, transcription.intervals,
-                              lambda t: nlp.history(solution, t)["tension_N"], say)
-        times = verification.run.trajectory.t_s
-    history = {"t_s": times, **{k: v for k, v in nlp.history(solution, times).items()
-                                if k != "states"}}
+                              lambda t: nlp.history(solution, t), say)
+        times, optimiser = verification.run.trajectory.t_s, verification.optimiser
+    else:
+        times = solution.times_s
+        optimiser = nlp.history(solution, times)
+    history = {"t_s": times, **{k: v for k, v in optimiser.items() if k != "states"}}
     status, message = _verdict(problem, solution, verification)
     return DeploymentResult(status, message, problem, transcription, solver, attempts,
                             solution, profile, verification, history, stats)

@@ -137,6 +137,7 @@ class Verification:
     final_libration : alpha, beta (rad), alpha_dot, beta_dot (rad/s) at t_f.
     tension_difference_rel : the largest abs(optimiser - re-simulated tension) over the
         outputs, divided by the peak re-simulated tension.
+    optimiser : the optimiser's history at the re-simulation's outputs (``tension_N``, ...).
     spool : the profile's exact extremes: ``length_max_m``, ``rate_max_m_s``,
         ``accel_max_m_s2``, ``jerk_max_m_s3`` (largest magnitudes).
     violations : one phrase per bound the re-simulation misses (empty: verified).
@@ -145,6 +146,7 @@ class Verification:
     run: ProfileRun
     final_libration: np.ndarray
     tension_difference_rel: float
+    optimiser: dict[str, np.ndarray]
     spool: dict[str, float]
     violations: list[str] = field(default_factory=list)
 
@@ -154,7 +156,7 @@ class Verification:
 
 
 def verify(problem: DeploymentProblem, profile: KnotProfile, intervals: int,
-           optimiser_tension, progress=None) -> Verification:
+           optimiser_history, progress=None) -> Verification:
     """Re-simulate an optimal profile over [0, t_f] and check every bound.
 
     Parameters
@@ -162,7 +164,8 @@ def verify(problem: DeploymentProblem, profile: KnotProfile, intervals: int,
     problem : the problem the profile was designed for.
     profile : its knots; t_f is the last knot's time.
     intervals : the optimum's mesh intervals (sets the output density).
-    optimiser_tension : callable, times (s) -> the optimiser's tension (N) there.
+    optimiser_history : callable, times (s) -> the optimiser's history there, a dict with
+        at least ``tension_N`` (N).
     progress : optional callback for one-line messages.
     """
     s, t_f = problem.settings, profile.end_s
@@ -172,12 +175,13 @@ def verify(problem: DeploymentProblem, profile: KnotProfile, intervals: int,
     trajectory = run.trajectory
     final = np.concatenate([np.radians([trajectory.alpha_deg[-1], trajectory.beta_deg[-1]]),
                             run.libration[-1, 2:]])
-    difference = np.max(np.abs(optimiser_tension(trajectory.t_s) - trajectory.tension_N))
+    optimiser = optimiser_history(trajectory.t_s)
+    difference = np.max(np.abs(optimiser["tension_N"] - trajectory.tension_N))
     spool = {"length_max_m": profile.derivative_range(0)[1]}
     for order, key in ((1, "rate_max_m_s"), (2, "accel_max_m_s2"), (3, "jerk_max_m_s3")):
         spool[key] = max(abs(value) for value in profile.derivative_range(order))
     verification = Verification(run, final, float(difference / trajectory.tension_N.max()),
-                                spool)
+                                optimiser, spool)
     slack = 1 + VERIFY_TOLERANCE
     minimum = trajectory.tension_minimum
     if minimum.tension_N < s.tension_margin_N * (1 - VERIFY_TOLERANCE):
