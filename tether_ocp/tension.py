@@ -15,7 +15,6 @@ minimisation of T(t) evaluated on restarted integrations from the output before 
 from __future__ import annotations
 
 import math
-import weakref
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -23,7 +22,7 @@ from typing import TYPE_CHECKING
 import casadi as ca
 import numpy as np
 
-from tether_ocp.integrators.compiled import BuildInfo, cached
+from tether_ocp.integrators.compiled import BuildInfo, cached, per_model
 
 if TYPE_CHECKING:
     from tether_ocp.model import TetherModel
@@ -67,22 +66,14 @@ def tension_series(model: "TetherModel", t_s: np.ndarray, states: np.ndarray,
     return np.asarray(compiled_tension(model)[0](t_row, states.T, p)).ravel()
 
 
-_COMPILED_TENSION: "weakref.WeakKeyDictionary[TetherModel, tuple[ca.Function, BuildInfo]]" = (
-    weakref.WeakKeyDictionary())
-
-
 def compiled_tension(model: "TetherModel") -> tuple[ca.Function, BuildInfo]:
     """``model.tension`` compiled and cached like the integrators, once per model object, and
     how it came to be: a sweep evaluates it at every output of every sample (fig07, 4321
     outputs: 0.09 s in the virtual machine, as long as the integration)."""
-    if model in _COMPILED_TENSION:  # this model's, made before in this process
-        function, info = _COMPILED_TENSION[model]
-        return function, info.reused()
     inputs, names = [model.t, model.x, model.params.symbol], (["t", "x", "p"], ["T"])
-    function, info = cached("tension", model.identity(model.tension), lambda jit: ca.Function(
-        "tension", inputs, [model.tension_expr], *names, jit))
-    _COMPILED_TENSION[model] = function, info
-    return function, info
+    return per_model(model, ("tension",), lambda: cached(
+        "tension", model.identity(model.tension), lambda jit: ca.Function(
+            "tension", inputs, [model.tension_expr], *names, jit)))
 
 
 def minimum_tension(model: "TetherModel", p: np.ndarray, t_s: np.ndarray, states: np.ndarray,

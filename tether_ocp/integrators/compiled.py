@@ -26,6 +26,7 @@ import tempfile
 import threading
 import time
 import warnings
+import weakref
 from collections import OrderedDict
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
@@ -56,7 +57,8 @@ the four sensitivities as fast (0.30-0.31 s both, interleaved runs)."""
 
 _LOCK = threading.Lock()  # jit writes its sources into the working directory
 _warned = False
-_LOADED: OrderedDict[Path, ca.Function] = OrderedDict()  # in this process, by cache file
+_LOADED: OrderedDict[Path, ca.Function] = OrderedDict()
+_PER_MODEL: "weakref.WeakKeyDictionary[object, dict]" = weakref.WeakKeyDictionary()  # in this process, by cache file
 _LOADED_MAX = 16
 
 
@@ -77,6 +79,20 @@ def all_cached(builds: Sequence[BuildInfo]) -> bool | None:
     """True if every compiled Function came from the cache; None if nothing was compiled."""
     compiled = [b for b in builds if b.compiled]
     return all(b.cache_hit for b in compiled) if compiled else None
+
+
+def per_model(model, key: tuple, make: Callable[[], tuple]) -> tuple:
+    """``make()``'s result (whose last element is its BuildInfo) for this model object and
+    ``key``, made once per process; again, with the BuildInfo :meth:`~BuildInfo.reused`.
+    The compiler and the cache directory belong to the key (a switch to either makes it
+    anew)."""
+    made = _PER_MODEL.setdefault(model, {})
+    memo = (*key, compiler(), cache_dir())
+    if memo in made:
+        *result, info = made[memo]
+        return (*result, info.reused())
+    made[memo] = result = make()
+    return result
 
 
 def compiler() -> str | None:

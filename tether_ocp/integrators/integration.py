@@ -32,7 +32,6 @@ from __future__ import annotations
 import copy
 import math
 import time
-import weakref
 from dataclasses import dataclass
 from functools import lru_cache, partial
 from pathlib import Path
@@ -40,8 +39,8 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from tether_ocp.integrators.compiled import (HOST_FLAGS, PORTABLE_FLAGS, BuildInfo, cache_dir,
-                                            cached, compiler)
+from tether_ocp.integrators.compiled import (HOST_FLAGS, PORTABLE_FLAGS, BuildInfo, cached,
+                                            per_model)
 from tether_ocp.model import TetherModel
 from tether_ocp.integrators import runge_kutta, stepping
 from tether_ocp.integrators import taylor as taylor_module
@@ -329,12 +328,8 @@ def _build_one_step(model: TetherModel, settings: IntegratorSettings, scales: ca
     integrator and the stepper share it; its key serializes the model, 8 ms for fig07)."""
     dop = settings.method == "dop853"
     order = 8 if dop else taylor_order(settings.rtol)
-    made = _ONE_STEP.setdefault(model, {})
-    memo = (settings.method, order, compiler(), cache_dir())
-    if memo in made:
-        rhs, chunk, info = made[memo]
-        info = info.reused()
-    else:
+
+    def make():
         rhs = _scaled_rhs(model, scales, y)
         # dop853 not for the host: its fused multiply-adds made fig07 at rtol 1e-13 end with
         # a tension error of 1.9e-9 instead of 1.4e-10 (the perturbations' differences)
@@ -343,17 +338,13 @@ def _build_one_step(model: TetherModel, settings: IntegratorSettings, scales: ca
         # the key: the model, the method and its order, and the code that builds the loop
         key = "\n".join([settings.method, str(order), model.identity(rhs),
                          _one_step_code()])
-        chunk, info = cached(f"tether_{settings.method}", key, build, flags)
-        made[memo] = rhs, chunk, info
+        return (rhs, *cached(f"tether_{settings.method}", key, build, flags))
+
+    rhs, chunk, info = per_model(model, ("one step", settings.method, order), make)
     limit = 100 * settings.max_num_steps
     wrap = (partial(dop853, rhs=rhs, max_attempts=limit) if dop
             else partial(taylor, order=order, max_attempts=limit))
     return wrap(chunk), info
-
-
-_ONE_STEP: "weakref.WeakKeyDictionary[TetherModel, dict]" = weakref.WeakKeyDictionary()
-"""Each model's step loops by (method, order, compiler, cache directory): (rhs, the compiled
-chunk, how it was made)."""
 
 
 def default_rtol(method: str) -> float:

@@ -27,16 +27,13 @@ that both take the same steps.
 
 from __future__ import annotations
 
-import weakref
-
 import casadi as ca
 
 from tether_ocp.integrators.compiled import (DERIVATIVE_FLAGS, PORTABLE_FLAGS, BuildInfo,
-                                             cached_library)
+                                             cached_library, per_model)
 from tether_ocp.model import TetherModel
 
 _NAMES_IN, _NAMES_OUT = ["t", "x", "z", "p", "u"], ["ode", "alg", "quad", "zero"]
-_BUILT: "weakref.WeakKeyDictionary[TetherModel, dict]" = weakref.WeakKeyDictionary()
 
 
 def oracle(model: TetherModel, method: str, derivatives: bool = False, directions: int = 0
@@ -50,10 +47,13 @@ def oracle(model: TetherModel, method: str, derivatives: bool = False, direction
     evaluating the residual again (fig07, k = 4: 0.47 s instead of 0.23 s for 12 h). Built
     (compiled, or loaded from the cache) once per model object."""
     derivatives = derivatives or directions > 0
-    built = _BUILT.setdefault(model, {})
-    if (method, derivatives, directions) in built:  # this model's, made before in this process
-        function, info = built[(method, derivatives, directions)]
-        return function, info.reused()
+    return per_model(model, ("oracle", method, derivatives, directions),
+                     lambda: _build(model, method, derivatives, directions))
+
+
+def _build(model: TetherModel, method: str, derivatives: bool, directions: int
+           ) -> tuple[ca.Function, BuildInfo]:
+    """The oracle (see :func:`oracle`), compiled or loaded from the cache."""
     name = f"tether_{method}" + ("_fwd" if derivatives else "")
     dae = _dae(model, method, name, central=False)
     if derivatives:
@@ -68,7 +68,6 @@ def oracle(model: TetherModel, method: str, derivatives: bool = False, direction
     external, info = cached_library(name, key, lambda: [dae, *companions], flags)
     if external is None:  # the virtual machine: the same Functions
         external = dae if derivatives else _with_jacobian(dae, companions[0])
-    built[(method, derivatives, directions)] = (external, info)
     return external, info
 
 
