@@ -35,7 +35,7 @@ import numpy as np
 
 from tether_ocp.analysis.executors import LocalExecutor
 from tether_ocp.analysis.uncertainty import draw
-from tether_ocp.analysis.values import LIBRATION_VALUES, StudyValues
+from tether_ocp.analysis.values import LIBRATION_VALUES, StudyValues, nominal_libration
 from tether_ocp.correction import CorrectionError
 from tether_ocp.integrators.integration import IntegrationError
 from tether_ocp.scenario import Scenario
@@ -86,7 +86,7 @@ class _SampleModel:
         self.scenario = scenario
         self.propagator = Propagator(scenario)
         self.values = StudyValues(scenario, self.propagator.model)
-        self.nominal = {name: self.values.nominal(name) for name in LIBRATION_VALUES}
+        self.nominal = nominal_libration(scenario)
 
     def evaluate(self, index: int) -> SampleResult:
         values = draw(self.scenario.uncertainty, self.nominal, index)
@@ -286,7 +286,7 @@ class _SweepFile:
             raise SweepError(f"{self.path}: not a sweep table (header {lines[:1]}): choose "
                              "another --out or remove it")
         results = {}
-        nominal = {name: self.job.scenario.raw["libration"][name] for name in LIBRATION_VALUES}
+        nominal = nominal_libration(self.job.scenario)
         for number, row in enumerate(csv.reader(lines[1:]), start=2):
             try:
                 result = _parse(row)

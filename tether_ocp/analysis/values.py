@@ -33,6 +33,13 @@ _DESCRIPTIONS = {
 }
 
 
+def nominal_libration(scenario: Scenario) -> dict[str, float]:
+    """The scenario's own initial libration, :data:`LIBRATION_VALUES` in their units (no
+    model needed)."""
+    given = scenario.raw["libration"]
+    return {name: float(given[name]) for name in LIBRATION_VALUES}
+
+
 class StudyValues:
     """The values of a scenario that a study may vary, with their nominal values and units.
 
@@ -44,9 +51,8 @@ class StudyValues:
 
     def __init__(self, scenario: Scenario, model: TetherModel):
         self.scenario, self.model = scenario, model
-        given = scenario.raw["libration"]
-        libration = [Parameter(name, float(given[name]), *_DESCRIPTIONS[name])
-                     for name in LIBRATION_VALUES]
+        libration = [Parameter(name, value, *_DESCRIPTIONS[name])
+                     for name, value in nominal_libration(scenario).items()]
         self.parameters = ParameterSet([*libration, *model.params.parameters])
         self._linearisations: dict[tuple[str, ...], ca.Function] = {}
 
