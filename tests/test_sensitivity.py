@@ -106,3 +106,28 @@ def test_cli_writes_the_exact_columns(tmp_path, capsys):
     with xr.open_dataset(nc) as table:
         assert list(table.data_vars) == ["tension_N", "dT_dm1_kg"]
         assert table["dT_dm1_kg"].attrs["units"] == "N per kg"
+
+
+FIG07 = tether_ocp.load_scenario(Path(__file__).parents[1] / "scenarios"
+                                 / "fig07_perturbed_baseline.toml").updated(
+    {"propagation": {"duration_s": 6000.0}})
+
+
+def test_perturbed_derivatives_agree_with_central_differences():
+    """fig07 (GGM01C 12x12, Sun, Moon, SRP, drag; 6000 s): the derivatives are the full
+    model's, although its propagations take the central-gravity twin's Newton matrix (the
+    twin's derivatives are 3 % (alpha_dot) to 49 % (beta) off here). Differences of dop853
+    runs at rtol 1e-14, whose round-off (tension ~2e-11) sets the steps: 10x fig05's (at
+    fig05's beta step the differences are 2.7e-5 off, at a tenth of it 1.6e-4)."""
+    wrt = ("alpha_deg", "beta_deg", "alpha_dot_rad_s", "beta_dot_rad_s")
+    derivatives = tension_sensitivity(FIG07, wrt)
+    for name in ("beta_deg", "alpha_dot_rad_s"):
+        nominal, h = FIG07.raw["libration"][name], 10 * STEPS[name]
+        runs = [tether_ocp.simulate(FIG07.updated({
+            "libration": {name: nominal + sign * h},
+            "propagation": {"integrator": "dop853", "rtol": 1e-14}}), on_slack="continue")
+            for sign in (1.0, -1.0)]
+        series = (runs[0].tension_N - runs[1].tension_N) / (2 * h)
+        error = np.max(np.abs(derivatives.derivatives[name] - series)) / np.max(np.abs(series))
+        print(f"fig07 {name}: series {error:.1e}")
+        assert error < 1e-5

@@ -33,6 +33,7 @@ import numpy as np
 
 from tether_ocp.tables import write_csv, write_netcdf
 from tether_ocp.analysis.values import LIBRATION_VALUES, StudyValues
+from tether_ocp.integrators.buffered import BufferedFunction
 from tether_ocp.integrators.compiled import DERIVATIVE_FLAGS, all_cached, cached
 from tether_ocp.integrators.integration import (GridIntegrator, IntegratorSettings, Scaling,
                                                 Stepper)
@@ -98,6 +99,11 @@ class SensitivityPropagator:
         self.cache_hit: bool | None = None
         self._integrators: tuple[GridIntegrator, Stepper, Stepper] | None = None
         self._gradient = _tension_gradient(self.model, directions)
+        # the same at every output time, p and dq shared (on NumPy arrays: the DM
+        # conversions of fig07's 4321 x 4 seeds took 13 ms of the 50)
+        self._series = BufferedFunction(
+            self._gradient.map("tension_series", "serial", len(self.grid), [2, 4], []),
+            ["t", "x", "p", "dx", "dp"], ["T", "dT"])
         names = self.model.params.names
         self._physical = [names.index(name) for name in self.model.params.physical_names]
 
@@ -123,8 +129,8 @@ class SensitivityPropagator:
         steps = int(grid_run.stats["nsteps"])
         k = dx0.shape[1]
         stacked = np.transpose(sensitivities, (1, 0, 2)).reshape(12, -1)  # output j: cols j k..
-        tension, derivatives, _ = (np.asarray(v) for v in self._gradient(
-            self.grid[None, :], states.T, p, stacked, dp[self._physical]))
+        tension, derivatives = self._series({"t": self.grid, "x": states.T, "p": p,
+                                             "dx": stacked, "dp": dp[self._physical]})
         tension, derivatives = tension.ravel(), derivatives.reshape(-1, k)
         minimum = minimum_tension(self.model, p, self.grid, states, step, tension)
         t0 = float(self.grid[minimum.start])

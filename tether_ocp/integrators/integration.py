@@ -39,6 +39,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from tether_ocp.integrators.buffered import BufferedFunction
 from tether_ocp.integrators.compiled import (HOST_FLAGS, PORTABLE_FLAGS, BuildInfo, cached,
                                             per_model)
 from tether_ocp.model import TetherModel
@@ -316,6 +317,9 @@ def _build(model: TetherModel, settings: IntegratorSettings, grid: list[float],
     start = time.perf_counter()
     integrator = ca.integrator(f"tether_{settings.method}", settings.method, dae, 0.0, grid,
                                opts)
+    if not derivatives:  # numerical only: on NumPy arrays
+        integrator = BufferedFunction(integrator, ["x0", "p"] + (
+            ["z0"] if settings.method == "idas" else []), ["xf"])
     return integrator, BuildInfo(info.compiled, info.cache_hit,
                                  info.build_s + time.perf_counter() - start)
 
@@ -466,7 +470,7 @@ def _advance_one_step(integrator: ChunkedIntegrator, scaling: Scaling,
     return states
 
 
-def _advance(integrator: ca.Function, model: TetherModel, scaling: Scaling,
+def _advance(integrator: ca.Function | BufferedFunction, model: TetherModel, scaling: Scaling,
              settings: IntegratorSettings, x0, p, timing, seeds=None):
     """Run the scaled integrator from the SI state x0 at t0 (DM or MX arguments).
 
@@ -488,6 +492,9 @@ def _advance(integrator: ca.Function, model: TetherModel, scaling: Scaling,
         args["p"] = ca.horzcat(args["p"], ca.vertcat(dp, ca.DM.zeros(fixed.numel(), k)))
         if "z0" in args:
             args["z0"] = ca.horzcat(args["z0"], ca.DM.zeros(1, k))
+    if isinstance(integrator, BufferedFunction):
+        (xf,) = integrator({name: np.asarray(value) for name, value in args.items()})
+        return xf * scaling.states[:, None]
     xf = integrator(**args)["xf"]
     return xf * ca.repmat(scales, 1, xf.size2())
 
