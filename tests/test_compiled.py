@@ -115,7 +115,7 @@ def test_without_a_compiler_the_virtual_machine_runs_with_one_warning(compiling,
     with pytest.warns(RuntimeWarning, match="no C compiler found"):
         trajectory = tether_ocp.simulate(SCENARIO)
     assert trajectory.summary()["cache_hit"] is None
-    assert not list(compiling.glob("*.casadi"))
+    assert not list(compiling.glob("*.casadi")) + list(compiling.glob("*.so"))
 
 
 def test_state_correction_is_compiled_and_cached_too(compiling):
@@ -138,7 +138,7 @@ def test_dop853_is_compiled_once_for_every_tolerance(compiling):
     tight = tether_ocp.simulate(SCENARIO.updated({"propagation": {"integrator": "dop853",
                                                                    "rtol": 1e-13}}))
     assert loose.summary()["cache_hit"] is False and tight.summary()["cache_hit"] is True
-    assert len(list(compiling.glob("tether_dop853-*.casadi"))) == 1
+    assert len(list(compiling.glob("tether_dop853_event-*.so"))) == 1
     assert tight.steps > loose.steps
 
 

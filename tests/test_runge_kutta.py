@@ -14,7 +14,7 @@ import pytest
 
 import tether_ocp
 from tether_ocp.integrators.integration import IntegrationError, IntegratorSettings, Scaling, Stepper
-from tether_ocp.integrators.runge_kutta import Tableau, dop853, dop853_chunk
+from tether_ocp.integrators.runge_kutta import Tableau, dop853, dop853_event
 
 from test_physics import SCENARIO_DIR, reference_for, scenario, tension_error
 
@@ -42,7 +42,7 @@ def oscillator_error(integrator, rtol: float) -> float:
 
 def _oscillator():
     rhs = oscillator_rhs()
-    return dop853(dop853_chunk(rhs, {}), rhs, 10**6)
+    return dop853(dop853_event(rhs), rhs, 10**6)
 
 
 def test_tableau_is_consistent():
@@ -150,7 +150,7 @@ def test_rejected_last_step_shrinks():
     and is far too long. Exact: y(3) = (cos 100 - cos 120) / 40."""
     t, y, p = ca.SX.sym("t"), ca.SX.sym("y", 1), ca.SX.sym("p", 1)
     rhs = ca.Function("rhs", [t, y, p], [ca.if_else(t < 2.5, 0, ca.sin(p[0] * t))])
-    integrator = dop853(dop853_chunk(rhs, {}), rhs, 10**5)
+    integrator = dop853(dop853_event(rhs), rhs, 10**5)
     end = integrator(np.array([0.0]), np.array([40.0]), 1e-12, 0.0, 3.0, 1, 3.0)[-1, 0]
     stats = integrator.stats()
     print(f"\nclipped and rejected: {stats}, error {end - (np.cos(100) - np.cos(120)) / 40:.1e}")

@@ -7,9 +7,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tether_ocp.integrators.runge_kutta import dop853, dop853_chunk
+from tether_ocp.integrators.runge_kutta import dop853, dop853_event
 from tether_ocp.integrators.stepping import SLOTS
-from tether_ocp.integrators.taylor import taylor, taylor_chunk, taylor_order
+from tether_ocp.integrators.taylor import taylor, taylor_event, taylor_order
 
 from test_runge_kutta import OMEGA, oscillator_rhs
 
@@ -17,8 +17,8 @@ from test_runge_kutta import OMEGA, oscillator_rhs
 def _integrators():
     rhs = oscillator_rhs()
     order = taylor_order(1e-14)
-    return {"taylor": taylor(taylor_chunk(rhs, order, {}), order, 10**6),
-            "dop853": dop853(dop853_chunk(rhs, {}), rhs, 10**6)}
+    return {"taylor": taylor(taylor_event(rhs, order), order, 10**6),
+            "dop853": dop853(dop853_event(rhs), rhs, 10**6)}
 
 
 @pytest.mark.parametrize("method", ["taylor", "dop853"])

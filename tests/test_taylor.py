@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import tether_ocp
-from tether_ocp.integrators.taylor import taylor, taylor_chunk, taylor_coefficients, taylor_order
+from tether_ocp.integrators.taylor import taylor, taylor_coefficients, taylor_event, taylor_order
 
 from test_physics import reference_for, scenario, tension_error
 from test_runge_kutta import oscillator_error, oscillator_rhs
@@ -57,7 +57,7 @@ def test_oscillator_against_the_closed_form():
     errors = {}
     for rtol in (1e-10, 1e-14):
         order = taylor_order(rtol)
-        errors[rtol] = oscillator_error(taylor(taylor_chunk(rhs, order, {}), order, 10**6), rtol)
+        errors[rtol] = oscillator_error(taylor(taylor_event(rhs, order), order, 10**6), rtol)
     print(f"\noscillator, 12 periods: max error {errors}")
     assert errors[1e-10] <= 1e-8 and errors[1e-14] <= 1e-12
 

@@ -182,30 +182,46 @@ def cached_library(name: str, key_material: str, build: Callable[[], Sequence[ca
     nothing.
     """
     start = time.perf_counter()
-    cc, path = _entry(name, key_material, flags, ".so")
-    if cc is None:
-        return None, BuildInfo(False, None, time.perf_counter() - start)
+    path, info = compiled_library(name, key_material, build, flags)
+    if path is None:
+        return None, info
     if path in _LOADED:
         _LOADED.move_to_end(path)
-        return _LOADED[path], BuildInfo(True, True, time.perf_counter() - start)
-    hit = path.exists()
+        return _LOADED[path], info
+    external = ca.external(name, str(path))
+    _keep(path, external)
+    return external, BuildInfo(True, info.cache_hit, time.perf_counter() - start)
+
+
+def compiled_library(name: str, key_material: str, build: Callable[[], Sequence[ca.Function]],
+                     flags: tuple[str, ...] = PORTABLE_FLAGS, extra_source: str = ""
+                     ) -> tuple[Path | None, BuildInfo]:
+    """The cache path of a shared library of ``build()``'s Functions' C followed by
+    ``extra_source`` (C calling them), compiled once; (None, info) without a compiler.
+    ``key_material`` must determine the Functions, ``extra_source`` is part of the key."""
+    start = time.perf_counter()
+    key = f"{key_material}\n{extra_source}" if extra_source else key_material
+    cc, path = _entry(name, key, flags, ".so")
+    if cc is None:
+        return None, BuildInfo(False, None, time.perf_counter() - start)
+    hit = path in _LOADED or path.exists()
     if not hit:
         with stored(path) as partial, tempfile.TemporaryDirectory(
                 prefix="tether_ocp_cc_") as scratch:
             generator = ca.CodeGenerator(f"{name}.c")
             for function in build():
                 generator.add(function)
-            source = generator.generate(scratch + os.sep)
+            source = Path(generator.generate(scratch + os.sep))
+            if extra_source:
+                source.write_text(source.read_text() + extra_source)
             for attempt in (flags, COMPILER_FLAGS):
-                done = subprocess.run([cc, *attempt, "-fPIC", "-shared", source, "-o",
+                done = subprocess.run([cc, *attempt, "-fPIC", "-shared", str(source), "-o",
                                        str(partial), "-lm"], capture_output=True, text=True)
                 if done.returncode == 0 or attempt == COMPILER_FLAGS:
                     break
             if done.returncode != 0:
                 raise RuntimeError(f"{cc} failed on {name}: {done.stderr.strip()[-2000:]}")
-    external = ca.external(name, str(path))
-    _keep(path, external)
-    return external, BuildInfo(True, hit, time.perf_counter() - start)
+    return path, BuildInfo(True, hit, time.perf_counter() - start)
 
 
 def _entry(name: str, key_material: str, flags: tuple[str, ...], suffix: str

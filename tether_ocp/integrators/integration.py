@@ -40,16 +40,16 @@ import casadi as ca
 import numpy as np
 
 from tether_ocp.integrators.buffered import BufferedFunction
-from tether_ocp.integrators.compiled import (HOST_FLAGS, PORTABLE_FLAGS, BuildInfo, cached,
-                                            per_model)
+from tether_ocp.integrators.compiled import (HOST_FLAGS, PORTABLE_FLAGS, BuildInfo,
+                                             compiled_library, per_model)
 from tether_ocp.model import TetherModel
 from tether_ocp.integrators import runge_kutta, stepping
 from tether_ocp.integrators import taylor as taylor_module
 from tether_ocp.integrators.oracle import oracle
-from tether_ocp.integrators.runge_kutta import dop853, dop853_chunk
-from tether_ocp.integrators.stepping import ChunkedIntegrator
-from tether_ocp.integrators.taylor import (UnsupportedModelError, require_recurrences, taylor, taylor_chunk,
-                               taylor_order)
+from tether_ocp.integrators.runge_kutta import dop853, dop853_event
+from tether_ocp.integrators.stepping import OneStepIntegrator, driver_source, event_name
+from tether_ocp.integrators.taylor import (UnsupportedModelError, require_recurrences, taylor,
+                                           taylor_event, taylor_order)
 
 INTEGRATORS = ("idas", "cvodes", "dop853", "taylor")
 ONE_STEP = ("dop853", "taylor")
@@ -170,7 +170,7 @@ class GridIntegrator:
                                                    directions)
         self._model, self._scaling, self._settings = model, scaling, settings
         self.stats: dict = {}
-        if isinstance(self._integrator, ChunkedIntegrator):
+        if isinstance(self._integrator, OneStepIntegrator):
             count = len(self.grid) - 1
             self._step = (self.grid[-1] - self.grid[0]) / count
             uniform = self.grid[0] + self._step * np.arange(count + 1)
@@ -188,7 +188,7 @@ class GridIntegrator:
     def __call__(self, x0: np.ndarray, p: np.ndarray) -> np.ndarray:
         """States (len(grid), 12) in SI units; raises IntegrationError on failure."""
         x0 = np.asarray(x0, dtype=float).ravel()
-        if isinstance(self._integrator, ChunkedIntegrator):
+        if isinstance(self._integrator, OneStepIntegrator):
             states = _numeric(_advance_one_step, self._integrator, self._scaling, self._settings,
                               x0, p, self.grid[0], self._step, len(self.grid) - 1,
                               self.grid[-1])
@@ -252,7 +252,7 @@ class Stepper:
         x0 = np.asarray(x0, dtype=float).ravel()
         if h == 0.0:
             return x0[None, :]
-        if isinstance(self._integrator, ChunkedIntegrator):
+        if isinstance(self._integrator, OneStepIntegrator):
             return _numeric(_advance_one_step, self._integrator, self._scaling, self._settings,
                             x0, p, t0, h / self._outputs, self._outputs, t0 + h)[1:]
         return _numeric(_advance, self._integrator, self._model, self._scaling,
@@ -262,7 +262,7 @@ class Stepper:
         """The state at t0 + h as an MX expression of x0 and p, differentiable: made around
         the oracle with the exact forward derivative (the step's Newton matrix is an
         approximation no derivative may use, see :mod:`tether_ocp.integrators.oracle`)."""
-        if isinstance(self._integrator, ChunkedIntegrator):
+        if isinstance(self._integrator, OneStepIntegrator):
             raise ValueError(f"{self._settings.method} integrates numerically only: CasADi "
                              "cannot differentiate through it; use integrator 'idas' or "
                              "'cvodes' for derivatives")
@@ -289,7 +289,7 @@ class Stepper:
 
 def _build(model: TetherModel, settings: IntegratorSettings, grid: list[float],
            directions: int = 0, derivatives: bool = False
-           ) -> tuple[ca.Function | ChunkedIntegrator, BuildInfo]:
+           ) -> tuple[ca.Function | OneStepIntegrator, BuildInfo]:
     """The integrator of ``settings`` on the scaled variables, outputs at the normalised
     times ``grid`` (t = t0 + h tau), with ``directions`` forward sensitivities
     (``derivatives``: differentiable, see :meth:`Stepper.symbolic`).
@@ -325,7 +325,7 @@ def _build(model: TetherModel, settings: IntegratorSettings, grid: list[float],
 
 
 def _build_one_step(model: TetherModel, settings: IntegratorSettings, scales: ca.SX,
-                    y: ca.SX) -> tuple[ChunkedIntegrator, BuildInfo]:
+                    y: ca.SX) -> tuple[OneStepIntegrator, BuildInfo]:
     """The compiled step loop of dop853 or taylor on the scaled ODE. rtol and the grid are
     its inputs, so one build serves every output grid and (dop853) every tolerance, (taylor)
     every tolerance of the same order; a model's loop is made once per process (the grid
@@ -338,17 +338,20 @@ def _build_one_step(model: TetherModel, settings: IntegratorSettings, scales: ca
         # dop853 not for the host: its fused multiply-adds made fig07 at rtol 1e-13 end with
         # a tension error of 1.9e-9 instead of 1.4e-10 (the perturbations' differences)
         flags = PORTABLE_FLAGS if dop else HOST_FLAGS
-        build = partial(dop853_chunk, rhs) if dop else partial(taylor_chunk, rhs, order)
+        event = partial(dop853_event, rhs) if dop else partial(taylor_event, rhs, order)
         # the key: the model, the method and its order, and the code that builds the loop
         key = "\n".join([settings.method, str(order), model.identity(rhs),
                          _one_step_code()])
-        return (rhs, *cached(f"tether_{settings.method}", key, build, flags))
+        library, info = compiled_library(event_name(settings.method), key,
+                                         lambda: [event()], flags,
+                                         driver_source(settings.method))
+        return rhs, library if library is not None else event(), info
 
-    rhs, chunk, info = per_model(model, ("one step", settings.method, order), make)
+    rhs, loop, info = per_model(model, ("one step", settings.method, order), make)
     limit = 100 * settings.max_num_steps
     wrap = (partial(dop853, rhs=rhs, max_attempts=limit) if dop
             else partial(taylor, order=order, max_attempts=limit))
-    return wrap(chunk), info
+    return wrap(loop), info
 
 
 def default_rtol(method: str) -> float:
@@ -456,7 +459,7 @@ def _scaled_rhs(model: TetherModel, scales: ca.SX, y: ca.SX) -> ca.Function:
     return ca.Function("rhs", [t, y, ca.vertcat(model.params.symbol, scales)], [ode])
 
 
-def _advance_one_step(integrator: ChunkedIntegrator, scaling: Scaling,
+def _advance_one_step(integrator: OneStepIntegrator, scaling: Scaling,
                       settings: IntegratorSettings, x0: np.ndarray, p, t0: float, dt: float,
                       outputs: int, t_end: float) -> np.ndarray:
     """SI states (outputs + 1, 12) at t0 + j dt, j = 0..outputs (the last at t_end, the

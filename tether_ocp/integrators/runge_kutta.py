@@ -15,11 +15,12 @@ for steps that contain an output time; the last step ends exactly at the end tim
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
-from tether_ocp.integrators.stepping import HEAD, ChunkedIntegrator, chunk_function, output_needed
+from tether_ocp.integrators.stepping import HEAD, OneStepIntegrator, event_function, output_needed
 
 SAFETY, MIN_FACTOR, MAX_FACTOR = 0.9, 0.2, 10.0
 _EXPONENT = -1.0 / 8.0  # 1 / (error estimator order + 1)
@@ -55,8 +56,8 @@ def _combination(weights, vectors):
     return sum(w * v for w, v in zip(weights, vectors) if w != 0)
 
 
-def dop853_chunk(rhs: ca.Function, jit_options: dict) -> ca.Function:
-    """The compiled chunk of DOP853 attempts for ``rhs(t, y, p) -> dy/dt`` (y scaled to O(1)).
+def dop853_event(rhs: ca.Function) -> ca.Function:
+    """The event of DOP853 attempts for ``rhs(t, y, p) -> dy/dt`` (y scaled to O(1)).
 
     Carry (t, h, accepted, rejected, y, f(t, y)); record payload (y_old, F_0..F_6) for
     the steps that contain an output (see :mod:`tether_ocp.integrators.stepping`). Tolerance: each
@@ -109,7 +110,7 @@ def dop853_chunk(rhs: ca.Function, jit_options: dict) -> ca.Function:
     needed = ca.logic_and(accept, output_needed(t, t_new, q))
     attempt = ca.Function("dop853_attempt", [c, q], [
         carry, dense(needed, c, q, ca.horzcat(*stages), y_new)])
-    return chunk_function("dop853", attempt, _interpolant(n), jit_options)
+    return event_function("dop853", attempt, _interpolant(n))
 
 
 def _interpolant(n: int) -> ca.Function:
@@ -124,14 +125,15 @@ def _interpolant(n: int) -> ca.Function:
     return ca.Function("dop853_dense_output", [payload, theta, h], [y + P[:, 0]])
 
 
-def dop853(chunk: ca.Function, rhs: ca.Function, max_attempts: int) -> ChunkedIntegrator:
-    """The integrator of a :func:`dop853_chunk`; ``rhs`` gives the first derivative."""
+def dop853(loop: ca.Function | Path, rhs: ca.Function, max_attempts: int) -> OneStepIntegrator:
+    """The integrator of a :func:`dop853_event` (or of its compiled loop's library);
+    ``rhs`` gives the first derivative."""
 
     def start(t0, y0, p, rtol, t_end):
         f0 = np.asarray(rhs(t0, y0, p)).ravel()
         return np.concatenate(([t0, _initial_step(y0, f0, rtol, t_end - t0), 0, 0], y0, f0))
 
-    return ChunkedIntegrator("dop853", chunk, start, max_attempts)
+    return OneStepIntegrator("dop853", loop, start, max_attempts)
 
 
 def _initial_step(y0: np.ndarray, f0: np.ndarray, rtol: float, span: float) -> float:

@@ -22,11 +22,12 @@ functions is refused, naming the operations it uses.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
-from tether_ocp.integrators.stepping import HEAD, ChunkedIntegrator, chunk_function
+from tether_ocp.integrators.stepping import HEAD, OneStepIntegrator, event_function
 
 _NAMES = {getattr(ca, name): name[3:].lower() for name in dir(ca) if name.startswith("OP_")}
 _UNARY = ("neg", "sq", "sqrt", "twice", "inv", "exp", "sin", "cos")
@@ -246,8 +247,8 @@ class _Expansion:
         return sines[k] if name == "sin" else cosines[k]
 
 
-def taylor_chunk(rhs: ca.Function, order: int, jit_options: dict) -> ca.Function:
-    """The compiled chunk of Taylor steps of ``order`` for ``rhs(t, y, p)``.
+def taylor_event(rhs: ca.Function, order: int) -> ca.Function:
+    """The event of Taylor steps of ``order`` for ``rhs(t, y, p)``.
 
     Carry (t, h, steps, 0, y); record (t_old, h, C) with the coefficients C (n, order + 1)
     stacked by order, the polynomial the interpolant evaluates (see
@@ -275,7 +276,7 @@ def taylor_chunk(rhs: ca.Function, order: int, jit_options: dict) -> ca.Function
     theta = ca.SX.sym("theta")
     interpolant = ca.Function("taylor_interpolant", [payload, theta, ca.SX.sym("h")],
                               [_horner(ca.reshape(payload, n, order + 1), theta)])
-    return chunk_function("taylor", attempt, interpolant, jit_options)
+    return event_function("taylor", attempt, interpolant)
 
 
 def _horner(C, theta):
@@ -286,10 +287,11 @@ def _horner(C, theta):
     return y
 
 
-def taylor(chunk: ca.Function, order: int, max_attempts: int) -> ChunkedIntegrator:
-    """The integrator of a :func:`taylor_chunk` of ``order``."""
+def taylor(loop: ca.Function | Path, order: int, max_attempts: int) -> OneStepIntegrator:
+    """The integrator of a :func:`taylor_event` of ``order`` (or of its compiled loop's
+    library)."""
 
     def start(t0, y0, p, rtol, t_end):
         return np.concatenate(([t0, t_end - t0, 0, 0], y0))
 
-    return ChunkedIntegrator("taylor", chunk, start, max_attempts, {"order": order})
+    return OneStepIntegrator("taylor", loop, start, max_attempts, {"order": order})
