@@ -338,7 +338,7 @@ def _heyoka_parity(scenario, grid, reference, runs: int, starts: int) -> dict:
     min): on a shared machine both then see the same load, which sequential sweeps do not.
     Each side's integrator is built once and run again (a Propagator's run, heyoka's
     propagate_grid), as a sweep runs them: the first run of a new Propagator (a fresh
-    ``simulate``) takes fig05 at rtol 1e-13 0.4 ms longer (measured 2.61 ms against 2.23).
+    ``simulate``) takes fig05 at rtol 1e-13 longer (measured 2.44 ms against 2.28).
     Each timed run follows an untimed one of the same setting, so that it finds its code and
     data in the caches as a sweep does (alternating settings run for run cost ours 10 %).
     Errors: the max relative tension error of each setting from ``starts`` initial states,
