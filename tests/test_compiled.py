@@ -188,12 +188,15 @@ def test_the_integrated_residual_costs_what_the_model_costs():
 
 
 def test_compiled_sensitivities_are_the_interpreted_ones(compiling, monkeypatch):
-    """Forward sensitivities run around the oracle with the exact forward derivative (its
-    own library, fwd1_ beside it): the same derivatives as the virtual machine's SX oracle,
-    against which the Newton matrix's approximation may not leak into them."""
+    """Forward sensitivities run around the variational system (the state and its sensitivity
+    equations, the central-gravity twin's block Newton matrix beside it, one library): on
+    fig07, where the twin is not the model, the same derivatives as the virtual machine's
+    SX Functions."""
     from tether_ocp.integrators.integration import GridIntegrator, IntegratorSettings, Scaling
 
-    scenario = SCENARIO.updated({"propagation": {"duration_s": 600.0}})
+    scenario = tether_ocp.load_scenario(
+        Path(__file__).parents[1] / "scenarios" / "fig07_perturbed_baseline.toml").updated(
+        {"propagation": {"duration_s": 600.0}})
 
     def derivatives():
         model, p, x0 = tether_ocp.prepare(scenario)
@@ -206,7 +209,7 @@ def test_compiled_sensitivities_are_the_interpreted_ones(compiling, monkeypatch)
         return integrator.sensitivities(x0, p, dx0, dp)[1], integrator.build_info
 
     fast, info = derivatives()
-    assert info.compiled and list(compiling.glob("tether_idas_fwd-*.so"))
+    assert info.compiled and list(compiling.glob("tether_idas_variational2-*.so"))
     monkeypatch.setenv("TETHER_OCP_COMPILE", "0")
     slow, _ = derivatives()
     scale = np.max(np.abs(slow), axis=(0, 1))

@@ -131,3 +131,19 @@ def test_perturbed_derivatives_agree_with_central_differences():
         error = np.max(np.abs(derivatives.derivatives[name] - series)) / np.max(np.abs(series))
         print(f"fig07 {name}: series {error:.1e}")
         assert error < 1e-5
+
+
+def test_a_seed_on_environment_data_is_refused_by_name():
+    """Only the physical parameters are variables of the sensitivity equations: a seed on
+    the ephemeris or the Earth orientation's data would be silently dropped otherwise."""
+    from tether_ocp.integrators.integration import GridIntegrator, IntegratorSettings, Scaling
+
+    model, p, x0 = tether_ocp.prepare(FIG07.updated({"propagation": {"duration_s": 60.0}}))
+    physical = set(model.params.physical_names)
+    data = next(i for i, name in enumerate(model.params.names) if name not in physical)
+    dp = np.zeros((p.size, 1))
+    dp[data, 0] = 1.0
+    integrator = GridIntegrator(model, IntegratorSettings("cvodes", 1e-10), [0.0, 60.0],
+                                Scaling.at_initial_state(model, x0, p), directions=1)
+    with pytest.raises(ValueError, match="physical parameters only .*m1_kg"):
+        integrator.sensitivities(x0, p, np.zeros((12, 1)), dp)

@@ -1,13 +1,16 @@
 """Derivatives of the tension with respect to scenario values, through the integrator.
 
-dT(t_k)/dq at every output time comes from CasADi's forward sensitivities of CVODES (or
-IDAS): the integrator carries the directional derivatives of the state along the named
-values' seeds (``GridIntegrator.sensitivities``), and the tension's gradient in the state
-and the parameters (CasADi AD of the same symbolic tension) maps them to dT/dq. Nothing is
-differenced. Whatever integrator the scenario names, the derivatives are integrated by
+dT(t_k)/dq at every output time comes from forward sensitivities integrated by CVODES (or
+IDAS) through CasADi: the integrator carries the directional derivatives of the state along
+the named values' seeds, their sensitivity equations formed by CasADi's forward AD of the
+model (``GridIntegrator.sensitivities``, :func:`tether_ocp.integrators.oracle.variational_oracle`),
+and the tension's gradient in the state and the parameters (CasADi AD of the same symbolic
+tension) maps them to dT/dq. Nothing is differenced. Between the outputs (the minimum, the
+slack instant) the scenario's own integrator steps, as in its propagation. Whatever
+integrator the scenario names, the derivatives are integrated by
 :data:`DEFAULT_DERIVATIVE_INTEGRATOR` (the one-step integrators have no derivatives): CVODES
-(Adams) because on fig05 and fig07 its four sensitivities cost half what IDAS's do at the
-same tolerance.
+(Adams) because on fig05 and fig07 its four sensitivities cost a quarter to a fifth of
+what IDAS's do at the same tolerance.
 
 The minimum of the continuous tension (:func:`tether_ocp.tension.minimum_tension`) is
 differentiated by the envelope theorem: at its time t*, either interior (dT/dt = 0) or an
@@ -37,9 +40,11 @@ from tether_ocp.integrators.buffered import BufferedFunction
 from tether_ocp.integrators.compiled import DERIVATIVE_FLAGS, all_cached, cached
 from tether_ocp.integrators.integration import (GridIntegrator, IntegratorSettings, Scaling,
                                                 Stepper)
+from tether_ocp.integrators.oracle import physical_indices
 from tether_ocp.model import TetherModel
 from tether_ocp.scenario import Scenario
-from tether_ocp.simulation import build_model, first_slack, output_grid, require_taut
+from tether_ocp.simulation import (build_model, first_slack, integrator_settings, output_grid,
+                                   require_taut)
 from tether_ocp.tension import MINIMUM_TIME_TOL_S, TensionMinimum, minimum_tension
 
 DERIVATIVE_INTEGRATORS = ("cvodes", "idas")
@@ -95,6 +100,9 @@ class SensitivityPropagator:
         self.model = model if model is not None else build_model(scenario)
         self.settings = IntegratorSettings(integrator, scenario.propagation.rtol_for(integrator),
                                            "adams")
+        # between outputs (the minimum, the slack instant) the scenario's own integrator, as
+        # in its propagation: fig07's dop853 takes 1 ms for the minimum where CVODES took 13
+        self.plain_settings = integrator_settings(scenario, self.model)
         self.grid = output_grid(scenario.propagation.duration_s, scenario.propagation.output_step_s)
         self.cache_hit: bool | None = None
         self._integrators: tuple[GridIntegrator, Stepper, Stepper] | None = None
@@ -104,8 +112,7 @@ class SensitivityPropagator:
         self._series = BufferedFunction(
             self._gradient.map("tension_series", "serial", len(self.grid), [2, 4], []),
             ["t", "x", "p", "dx", "dp"], ["T", "dT"])
-        names = self.model.params.names
-        self._physical = [names.index(name) for name in self.model.params.physical_names]
+        self._physical = physical_indices(self.model)
 
     def integrators(self, scaling: Scaling) -> tuple[GridIntegrator, Stepper, Stepper]:
         """(grid integrator with sensitivities, plain step, step with sensitivities) for the
@@ -113,7 +120,7 @@ class SensitivityPropagator:
         if self._integrators is None:
             model, settings, k = self.model, self.settings, self.directions
             self._integrators = (GridIntegrator(model, settings, self.grid, scaling, directions=k),
-                                 Stepper(model, settings, scaling),
+                                 Stepper(model, self.plain_settings, scaling),
                                  Stepper(model, settings, scaling, directions=k))
             self.cache_hit = all_cached([i.build_info for i in self._integrators])
         return tuple(i.with_scaling(scaling) for i in self._integrators)

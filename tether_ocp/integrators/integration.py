@@ -22,9 +22,10 @@ IDAS and CVODES are made around the model's oracle, compiled once per model
 methods take both as inputs of their compiled loop.
 
 Forward sensitivities (IDAS and CVODES only): built with ``directions`` = k, the integrator
-carries k directional derivatives of the state along with it (CasADi's ``nfwd``: the
-sensitivity equations, formed from the oracle's exact forward derivative, are integrated
-as further states with the same steps); see :func:`_sensitivity_options`.
+carries k directional derivatives of the state along with it (the sensitivity equations,
+formed from the model's exact forward derivative, integrated as further states with the
+same steps: :func:`~tether_ocp.integrators.oracle.variational_oracle`); see
+:func:`_sensitivity_options`.
 """
 
 from __future__ import annotations
@@ -45,7 +46,7 @@ from tether_ocp.integrators.compiled import (HOST_FLAGS, PORTABLE_FLAGS, BuildIn
 from tether_ocp.model import TetherModel
 from tether_ocp.integrators import runge_kutta, stepping
 from tether_ocp.integrators import taylor as taylor_module
-from tether_ocp.integrators.oracle import oracle
+from tether_ocp.integrators.oracle import oracle, physical_indices, variational_oracle
 from tether_ocp.integrators.runge_kutta import dop853, dop853_event
 from tether_ocp.integrators.stepping import OneStepIntegrator, driver_source, event_name
 from tether_ocp.integrators.taylor import (UnsupportedModelError, require_recurrences, taylor,
@@ -304,7 +305,8 @@ def _build(model: TetherModel, settings: IntegratorSettings, grid: list[float],
         # The scales are parameters, not constants: one compiled model serves every
         # initial state (Monte Carlo, sensitivities) without a rebuild.
         return _build_one_step(model, settings, ca.SX.sym("scales", 14), ca.SX.sym("y", 12))
-    dae, info = oracle(model, settings.method, derivatives, directions)
+    dae, info = (variational_oracle(model, settings.method, directions) if directions
+                 else oracle(model, settings.method, derivatives))
     opts = {"reltol": settings.rtol, "abstol": settings.rtol,
             "max_num_steps": settings.max_num_steps}
     if settings.method == "idas":
@@ -391,33 +393,32 @@ def auto_method(model: TetherModel) -> str:
 
 
 def _sensitivity_options(settings: IntegratorSettings, directions: int) -> dict:
-    """CasADi options for ``directions`` forward sensitivities carried by IDAS/CVODES.
+    """Tolerances of the state with ``directions`` forward sensitivities (the system of
+    :func:`~tether_ocp.integrators.oracle.variational_oracle`).
 
-    CasADi integrates them as k further blocks of the state, in SUNDIALS' error test and
+    The k sensitivities are k further blocks of the state, in SUNDIALS' error test and
     Newton convergence test, whose RMS norm averages over all 12 (1 + k) components. Each
     direction's seed is normalised to size 1 in scaled units (see :func:`_sensitivities`),
     so its sensitivity is held to rtol relative to the perturbation that seeds it, and the
     tolerances are divided by sqrt(1 + k), so the state alone is held at least as tightly as
-    in the propagation. The Newton matrix is the state's, block by block
-    (``second_order_correction`` off: the sensitivity equations are linear, and the coupling
-    term only slows the solve fourfold).
+    in the propagation.
 
-    Measured on fig05 (3 orbits, rtol 3e-13): CVODES takes 4420 steps for the state and four
+    Measured on fig05 (3 orbits, rtol 3e-13): CVODES takes 4400 steps for the state and four
     sensitivities against 3159 for the state; seeds of size 1e-8, which leave the
-    sensitivities out of both tests, save 30 % of the steps but leave the Newton
-    corrections of the sensitivities unconverged: 0.1-30 % error in the minimum's
-    derivatives, against 1e-7-1e-6 here.
+    sensitivities out of both tests, saved 30 % of the steps but left the Newton
+    corrections of the sensitivities unconverged (measured with CasADi's ``nfwd``, the same
+    system): 0.1-30 % error in the minimum's derivatives, against 1e-7-1e-6 here.
     """
     shrink = math.sqrt(1 + directions)
-    return {"nfwd": directions, "second_order_correction": False,
-            "reltol": settings.rtol / shrink, "abstol": settings.rtol / shrink}
+    return {"reltol": settings.rtol / shrink, "abstol": settings.rtol / shrink}
 
 
 def _sensitivities(run, x0: np.ndarray, p, dx0, dp, scaling: Scaling
                    ) -> tuple[np.ndarray, np.ndarray]:
     """States (m, 12) and derivatives (m, 12, k) from ``run(seeds)``, which integrates with
-    the seed columns ``seeds`` = (dx0', dp') and returns the SI states (12, m (1 + k)),
-    column j (1 + k) + d holding output j's state (d = 0) or its derivative along d.
+    the seed columns ``seeds`` = (dx0', dp') and returns the SI states (12 (1 + k), m),
+    rows 12 d..12 d + 11 of column j holding output j's state (d = 0) or its derivative
+    along direction d.
 
     Each direction's seed is scaled to size 1 (largest component of the scaled state seed or
     of the parameter seed relative to its value) and the result scaled back.
@@ -430,8 +431,8 @@ def _sensitivities(run, x0: np.ndarray, p, dx0, dp, scaling: Scaling
                       np.max(np.abs(dp) / relative_to, axis=0))
     factor = 1.0 / np.where(size > 0.0, size, 1.0)
     out = _numeric(run, (ca.DM(dx0 * factor), ca.DM(dp * factor)))
-    blocks = out.reshape(12, -1, 1 + dx0.shape[1])
-    return blocks[:, :, 0].T, np.transpose(blocks[:, :, 1:], (1, 0, 2)) / factor
+    blocks = out.reshape(1 + dx0.shape[1], 12, -1)
+    return blocks[0].T, np.transpose(blocks[1:], (2, 1, 0)) / factor
 
 
 def check_supported(model: TetherModel, settings: IntegratorSettings) -> None:
@@ -488,16 +489,20 @@ def _advance(integrator: ca.Function | BufferedFunction, model: TetherModel, sca
     args = {"x0": x0 / scales, "p": ca.vertcat(p, fixed)}
     if settings.method == "idas":
         args["z0"] = model.tension(timing[0], x0, p) / unit
-    if seeds is not None:
+    if seeds is not None:  # the variational system's state, parameters and tension
         dx0, dp = seeds
         k = dx0.size2()
-        args["x0"] = ca.horzcat(args["x0"], dx0 / ca.repmat(scales, 1, k))
-        args["p"] = ca.horzcat(args["p"], ca.vertcat(dp, ca.DM.zeros(fixed.numel(), k)))
+        physical = physical_indices(model)
+        if ca.norm_inf(dp[[i for i in range(dp.size1()) if i not in physical], :]) > 0:
+            raise ValueError("forward sensitivities seed the physical parameters only ("
+                             + ", ".join(model.params.physical_names) + ")")
+        args["x0"] = ca.vertcat(args["x0"], ca.vec(dx0 / ca.repmat(scales, 1, k)))
+        args["p"] = ca.vertcat(args["p"], ca.vec(dp[physical, :]))
         if "z0" in args:
-            args["z0"] = ca.horzcat(args["z0"], ca.DM.zeros(1, k))
+            args["z0"] = ca.vertcat(args["z0"], ca.DM.zeros(k, 1))
     if isinstance(integrator, BufferedFunction):
         (xf,) = integrator({name: np.asarray(value) for name, value in args.items()})
-        return xf * scaling.states[:, None]
+        return xf * np.tile(scaling.states, xf.shape[0] // 12)[:, None]
     xf = integrator(**args)["xf"]
     return xf * ca.repmat(scales, 1, xf.size2())
 

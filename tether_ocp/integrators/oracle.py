@@ -16,8 +16,19 @@ integrator made around it for another grid or tolerance compiles nothing (4 ms f
   to 1e-11 against an exact Jacobian: the same number of Newton iterations per step
   (1.25), no convergence failure, tension errors 0.6-1.2x (each path is a different draw
   of IDAS's step sequence), and 4.9 ms of Jacobian evaluations instead of 13 ms;
-* for forward sensitivities, the exact forward derivative of the residual instead (from
-  which CasADi also forms the Newton matrix).
+* for derivatives through the integrator (:meth:`~tether_ocp.integrators.integration.Stepper.symbolic`),
+  the exact forward derivative of the residual instead (from which CasADi also forms the
+  Newton matrix).
+
+For k forward sensitivities, :func:`variational_oracle`: the DAE and its k sensitivity
+equations as one system, the k directional derivatives of the state (and of the tension)
+as further states, and the right-hand side of all of them one Function (the exact forward
+derivative of the residual along the k directions, sharing the nominal's work), whose
+Newton matrix is block diagonal, each block the central-gravity twin's. CasADi's own
+forward sensitivities (``nfwd``) integrate the same system with the same error test, but
+evaluate the residual and its forward derivative apart and form every Newton matrix from
+the forward derivative (three of them for 12 directions): on fig07 (12 h, four
+directions) 0.21 s against 0.11 s here, the derivatives the same to 3e-9.
 
 Compiled (:func:`tether_ocp.integrators.compiled.cached_library`) the oracle is an
 external of a shared library holding the DAE and its ``jac_`` (``fwd1_``); in CasADi's
@@ -36,31 +47,27 @@ from tether_ocp.model import TetherModel
 _NAMES_IN, _NAMES_OUT = ["t", "x", "z", "p", "u"], ["ode", "alg", "quad", "zero"]
 
 
-def oracle(model: TetherModel, method: str, derivatives: bool = False, directions: int = 0
+def oracle(model: TetherModel, method: str, derivatives: bool = False
            ) -> tuple[ca.Function, BuildInfo]:
     """The DAE Function an integrator of ``method`` ("idas" or "cvodes") is made around:
     (tau, y, zeta, P, u) -> (ode, alg, quad, zero) with P = (p, s, T_unit, residual unit,
     t0, h) (see the module docstring). ``derivatives``: with the exact forward derivative
-    (forward sensitivities) rather than the approximate Newton matrix; ``directions`` = k > 1
-    adds the derivative along k directions at once (``fwd<k>_``), which CasADi's k forward
-    sensitivities call on every residual: without it CasADi calls ``fwd1_`` k times, each
-    evaluating the residual again (fig07, k = 4: 0.47 s instead of 0.23 s for 12 h). Built
-    (compiled, or loaded from the cache) once per model object."""
-    derivatives = derivatives or directions > 0
-    return per_model(model, ("oracle", method, derivatives, directions),
-                     lambda: _build(model, method, derivatives, directions))
+    (for derivatives through the integrator) rather than the approximate Newton matrix.
+    Built (compiled, or loaded from the cache) once per model object."""
+    return per_model(model, ("oracle", method, derivatives),
+                     lambda: _build(model, method, derivatives))
 
 
-def _build(model: TetherModel, method: str, derivatives: bool, directions: int
+def _build(model: TetherModel, method: str, derivatives: bool
            ) -> tuple[ca.Function, BuildInfo]:
     """The oracle (see :func:`oracle`), compiled or loaded from the cache."""
     name = f"tether_{method}" + ("_fwd" if derivatives else "")
     dae = _dae(model, method, name, central=False)
     if derivatives:
-        companions = [dae.forward(1)] + ([dae.forward(directions)] if directions > 1 else [])
+        companions = [dae.forward(1)]
     else:
         companions = [_newton_jacobian(dae, _dae(model, method, "central", central=True))]
-    # the names say which derivatives the library holds (fwd1_, fwd4_, jac_)
+    # the names say which derivatives the library holds (fwd1_, jac_)
     key = "\n".join(model.identity(function) for function in (dae, *companions))
     # the forward derivatives are arithmetic-bound like the Taylor loop: the host's fused
     # multiply-adds make fig07's four sensitivities 12 % cheaper
@@ -69,6 +76,83 @@ def _build(model: TetherModel, method: str, derivatives: bool, directions: int
     if external is None:  # the virtual machine: the same Functions
         external = dae if derivatives else _with_jacobian(dae, companions[0])
     return external, info
+
+
+def variational_oracle(model: TetherModel, method: str, directions: int
+                       ) -> tuple[ca.Function, BuildInfo]:
+    """The DAE with its ``directions`` = k sensitivity equations (see the module docstring):
+    (tau, Y, Z, Pk, u) -> (ode, alg, quad, zero) with Y = (y, s_1..s_k), Z = (zeta,
+    dzeta_1..dzeta_k) (IDAS) and Pk = (P, dq_1..dq_k) (:func:`oracle`'s P), dq_d the seeds
+    of the physical parameters (:func:`physical_indices`) of direction d;
+    s_d' = (d/dy f) s_d + (d/dq f) dq_d, and for IDAS
+    0 = (d/dy g) s_d + (d/dzeta g) dzeta_d + (d/dq g) dq_d. Built once per model object."""
+    return per_model(model, ("variational", method, directions),
+                     lambda: _build_variational(model, method, directions))
+
+
+def _build_variational(model: TetherModel, method: str, directions: int
+                       ) -> tuple[ca.Function, BuildInfo]:
+    name = f"tether_{method}_variational{directions}"
+    dae, central = (_dae(model, method, label, central=flag)
+                    for label, flag in ((name, False), ("central", True)))
+    k = directions
+    tau, u = ca.SX.sym("tau"), ca.SX.sym("u", 0)
+    y, z, P = (ca.SX.sym(label, dae.sparsity_in(i)) for label, i in (("y", 1), ("z", 2),
+                                                                         ("P", 3)))
+    physical = ca.vertcat(*[P[i] for i in physical_indices(model)])
+    S, dZ, dP = (ca.SX.sym(label, v.numel(), k) for label, v in (("S", y), ("dZ", z),
+                                                                ("dP", physical)))
+    ode, alg = dae(tau, y, z, P, u)[:2]
+    # one forward sweep along the k directions (the nominal values shared), seeding the
+    # physical parameters only: the environment's ~370 data (ephemeris, Earth orientation)
+    # are no study's variables, and their seeds made an evaluation on fig07 17 % longer
+    # (13.3 against 11.4 us)
+    tangents = [ca.jtimes(out, ca.vertcat(y, z, physical), ca.vertcat(S, dZ, dP))
+                for out in (ode, alg)]
+    Y, Z, Pk = ca.vertcat(y, ca.vec(S)), ca.vertcat(z, ca.vec(dZ)), ca.vertcat(P, ca.vec(dP))
+    variational = ca.Function(name, [tau, Y, Z, Pk, u], [
+        ca.vertcat(ode, ca.vec(tangents[0])), ca.vertcat(alg, ca.vec(tangents[1])),
+        ca.SX(0, 1), ca.SX(0, 1)], _NAMES_IN, _NAMES_OUT)
+    newton = _block_newton_jacobian(variational, central, k)
+    key = "\n".join(model.identity(function) for function in (variational, newton))
+    external, info = cached_library(name, key, lambda: [variational, newton], DERIVATIVE_FLAGS)
+    if external is None:  # the virtual machine: the same Functions
+        external = _with_jacobian(variational, newton)
+    return external, info
+
+
+def physical_indices(model: TetherModel) -> list[int]:
+    """Where the physical parameters (masses, length, GM, areas, coefficients) are in p,
+    the parameters a variational oracle's directions may seed."""
+    names = model.params.names
+    return [names.index(name) for name in model.params.physical_names]
+
+
+def _block_newton_jacobian(variational: ca.Function, central: ca.Function, k: int
+                           ) -> ca.Function:
+    """``jac_<name>`` of a :func:`variational_oracle`: ode and alg with respect to x and z
+    block diagonal, k + 1 copies of the central-gravity twin's blocks (the sensitivity
+    equations' own Jacobian is the state's; their coupling to the state through second
+    derivatives only slows Newton's convergence, as CasADi's ``second_order_correction``
+    off does), structural zeros elsewhere."""
+    inputs = [ca.SX.sym(name, variational.sparsity_in(i)) for i, name in enumerate(_NAMES_IN)]
+    outputs = [ca.SX.sym(f"out_{name}", ca.Sparsity(variational.numel_out(i), 1))
+               for i, name in enumerate(_NAMES_OUT)]
+    nx, nz = central.numel_in(1), central.numel_in(2)
+    state = [inputs[0], inputs[1][:nx], inputs[2][:nz], inputs[3][:central.numel_in(3)],
+             inputs[4]]
+    values = central(*state)
+    blocks, names = [], []
+    for i, out in enumerate(_NAMES_OUT):
+        for j, arg in enumerate(_NAMES_IN):
+            if i < 2 and arg in ("x", "z"):
+                block = ca.jacobian(values[i], state[j])
+                blocks.append(ca.diagcat(*[block] * (k + 1)))
+            else:
+                blocks.append(ca.SX(variational.numel_out(i), variational.numel_in(j)))
+            names.append(f"jac_{out}_{arg}")
+    return ca.Function(f"jac_{variational.name()}", inputs + outputs, blocks,
+                       _NAMES_IN + [f"out_{name}" for name in _NAMES_OUT], names)
 
 
 def _dae(model: TetherModel, method: str, name: str, central: bool) -> ca.Function:
