@@ -41,7 +41,7 @@ import casadi as ca
 import numpy as np
 
 from tether_ocp.integrators.buffered import BufferedFunction
-from tether_ocp.integrators.compiled import (HOST_FLAGS, PORTABLE_FLAGS, BuildInfo,
+from tether_ocp.integrators.compiled import (HOST_FLAGS, PORTABLE_FLAGS, BuildInfo, cached,
                                              compiled_library, per_model)
 from tether_ocp.model import TetherModel
 from tether_ocp.integrators import runge_kutta, stepping
@@ -344,10 +344,12 @@ def _build_one_step(model: TetherModel, settings: IntegratorSettings, scales: ca
         # the key: the model, the method and its order, and the code that builds the loop
         key = "\n".join([settings.method, str(order), model.identity(rhs),
                          _one_step_code()])
-        library, info = compiled_library(event_name(settings.method), key,
-                                         lambda: [event()], flags,
+        name = event_name(settings.method)
+        library, info = compiled_library(name, key, lambda: [event()], flags,
                                          driver_source(settings.method))
-        return rhs, library if library is not None else event(), info
+        if library is None:  # the virtual machine: the event, kept in this process by its key
+            return (rhs, *cached(name, key, lambda _: event(), flags))
+        return rhs, library, info
 
     rhs, loop, info = per_model(model, ("one step", settings.method, order), make)
     limit = 100 * settings.max_num_steps
