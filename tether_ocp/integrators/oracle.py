@@ -113,7 +113,7 @@ def _build_variational(model: TetherModel, method: str, directions: int
     variational = ca.Function(name, [tau, Y, Z, Pk, u], [
         ca.vertcat(ode, ca.vec(tangents[0])), ca.vertcat(alg, ca.vec(tangents[1])),
         ca.SX(0, 1), ca.SX(0, 1)], _NAMES_IN, _NAMES_OUT)
-    newton = _block_newton_jacobian(variational, central, k)
+    newton = _newton_jacobian(variational, central, copies=k + 1)
     key = "\n".join(model.identity(function) for function in (variational, newton))
     external, info = cached_library(name, key, lambda: [variational, newton], DERIVATIVE_FLAGS)
     if external is None:  # the virtual machine: the same Functions
@@ -126,33 +126,6 @@ def physical_indices(model: TetherModel) -> list[int]:
     the parameters a variational oracle's directions may seed."""
     names = model.params.names
     return [names.index(name) for name in model.params.physical_names]
-
-
-def _block_newton_jacobian(variational: ca.Function, central: ca.Function, k: int
-                           ) -> ca.Function:
-    """``jac_<name>`` of a :func:`variational_oracle`: ode and alg with respect to x and z
-    block diagonal, k + 1 copies of the central-gravity twin's blocks (the sensitivity
-    equations' own Jacobian is the state's; their coupling to the state through second
-    derivatives only slows Newton's convergence, as CasADi's ``second_order_correction``
-    off does), structural zeros elsewhere."""
-    inputs = [ca.SX.sym(name, variational.sparsity_in(i)) for i, name in enumerate(_NAMES_IN)]
-    outputs = [ca.SX.sym(f"out_{name}", ca.Sparsity(variational.numel_out(i), 1))
-               for i, name in enumerate(_NAMES_OUT)]
-    nx, nz = central.numel_in(1), central.numel_in(2)
-    state = [inputs[0], inputs[1][:nx], inputs[2][:nz], inputs[3][:central.numel_in(3)],
-             inputs[4]]
-    values = central(*state)
-    blocks, names = [], []
-    for i, out in enumerate(_NAMES_OUT):
-        for j, arg in enumerate(_NAMES_IN):
-            if i < 2 and arg in ("x", "z"):
-                block = ca.jacobian(values[i], state[j])
-                blocks.append(ca.diagcat(*[block] * (k + 1)))
-            else:
-                blocks.append(ca.SX(variational.numel_out(i), variational.numel_in(j)))
-            names.append(f"jac_{out}_{arg}")
-    return ca.Function(f"jac_{variational.name()}", inputs + outputs, blocks,
-                       _NAMES_IN + [f"out_{name}" for name in _NAMES_OUT], names)
 
 
 def _dae(model: TetherModel, method: str, name: str, central: bool) -> ca.Function:
@@ -177,19 +150,25 @@ def _dae(model: TetherModel, method: str, name: str, central: bool) -> ca.Functi
                        _NAMES_IN, _NAMES_OUT)
 
 
-def _newton_jacobian(dae: ca.Function, central: ca.Function) -> ca.Function:
+def _newton_jacobian(dae: ca.Function, central: ca.Function, copies: int = 1) -> ca.Function:
     """``jac_<name>`` of ``dae`` in CasADi's form (the inputs, the outputs, then every output's block
     with respect to every input), the central twin's derivatives in the blocks SUNDIALS's
-    Newton matrix takes (ode and alg with respect to x and z), structural zeros elsewhere."""
+    Newton matrix takes (ode and alg with respect to x and z), structural zeros elsewhere.
+
+    ``copies`` = k + 1 for a :func:`variational_oracle`: the twin at the leading state and
+    parameters, its blocks repeated down the diagonal (the sensitivity equations' own
+    Jacobian is the state's; their coupling to the state through second derivatives only
+    slows Newton's convergence, as CasADi's ``second_order_correction`` off does)."""
     inputs = [ca.SX.sym(name, dae.sparsity_in(i)) for i, name in enumerate(_NAMES_IN)]
     outputs = [ca.SX.sym(f"out_{name}", ca.Sparsity(dae.numel_out(i), 1))
                for i, name in enumerate(_NAMES_OUT)]
-    values = central(*inputs)
+    leading = [value[:central.numel_in(i)] for i, value in enumerate(inputs)]
+    values = central(*leading)
     blocks, names = [], []
     for i, out in enumerate(_NAMES_OUT):
         for j, arg in enumerate(_NAMES_IN):
             newton = i < 2 and arg in ("x", "z")
-            blocks.append(ca.jacobian(values[i], inputs[j]) if newton
+            blocks.append(ca.diagcat(*[ca.jacobian(values[i], leading[j])] * copies) if newton
                           else ca.SX(dae.numel_out(i), dae.numel_in(j)))
             names.append(f"jac_{out}_{arg}")
     return ca.Function(f"jac_{dae.name()}", inputs + outputs, blocks,
