@@ -26,7 +26,7 @@ class BufferedFunction:
     """
 
     def __init__(self, function: ca.Function, inputs: Sequence[str], outputs: Sequence[str]):
-        self.function, self.inputs, self.outputs = function, tuple(inputs), tuple(outputs)
+        self.inputs = tuple(inputs)
         for names, index, nnz, numel in ((inputs, function.index_in, function.nnz_in,
                                           function.numel_in),
                                          (outputs, function.index_out, function.nnz_out,
@@ -35,20 +35,24 @@ class BufferedFunction:
             if sparse:
                 raise ValueError(f"{function.name()}: {', '.join(sparse)} not dense")
         self._buffer, self._evaluate = function.buffer()
+        self._in = [(function.index_in(name), function.size_in(function.index_in(name)))
+                    for name in inputs]
+        self._out = [(function.index_out(name), function.size_out(function.index_out(name)))
+                     for name in outputs]
         self._arrays: list[np.ndarray] = []  # the inputs, alive while the buffer points there
         self._stats: dict = {}
 
     def __call__(self, values: Mapping[str, np.ndarray | float]) -> list[np.ndarray]:
         """The outputs (arrays of their shapes) for ``values`` of the inputs (arrays or
         numbers of their shapes)."""
-        f, buffer = self.function, self._buffer
-        self._arrays = [np.asfortranarray(values[name], dtype=float).reshape(
-            f.size_in(f.index_in(name)), order="F") for name in self.inputs]
-        for name, array in zip(self.inputs, self._arrays):
-            buffer.set_arg(f.index_in(name), memoryview(array.ravel(order="F")))
-        results = [np.empty(f.size_out(f.index_out(name)), order="F") for name in self.outputs]
-        for name, array in zip(self.outputs, results):
-            buffer.set_res(f.index_out(name), memoryview(array.ravel(order="F")))
+        buffer = self._buffer
+        self._arrays = [np.asfortranarray(values[name], dtype=float).reshape(shape, order="F")
+                        for name, (_, shape) in zip(self.inputs, self._in)]
+        for (index, _), array in zip(self._in, self._arrays):
+            buffer.set_arg(index, memoryview(array.ravel(order="F")))
+        results = [np.empty(shape, order="F") for _, shape in self._out]
+        for (index, _), array in zip(self._out, results):
+            buffer.set_res(index, memoryview(array.ravel(order="F")))
         try:
             self._evaluate()
         finally:
