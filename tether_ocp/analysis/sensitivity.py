@@ -101,7 +101,7 @@ class SensitivityPropagator:
         self.settings = IntegratorSettings(integrator, scenario.propagation.rtol_for(integrator),
                                            "adams")
         # between outputs (the minimum, the slack instant) the scenario's own integrator, as
-        # in its propagation: fig07's dop853 takes 1 ms for the minimum where CVODES took 13
+        # in its propagation: fig07's dop853 takes 10 ms for the minimum where CVODES took 13
         self.plain_settings = integrator_settings(scenario, self.model)
         self.grid = output_grid(scenario.propagation.duration_s, scenario.propagation.output_step_s)
         self.cache_hit: bool | None = None

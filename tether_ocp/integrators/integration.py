@@ -495,7 +495,7 @@ def _advance(integrator: ca.Function | BufferedFunction, model: TetherModel, sca
         dx0, dp = seeds
         k = dx0.size2()
         physical = physical_indices(model)
-        if ca.norm_inf(dp[[i for i in range(dp.size1()) if i not in physical], :]) > 0:
+        if np.any(np.delete(np.asarray(dp), physical, axis=0)):
             raise ValueError("forward sensitivities seed the physical parameters only ("
                              + ", ".join(model.params.physical_names) + ")")
         args["x0"] = ca.vertcat(args["x0"], ca.vec(dx0 / ca.repmat(scales, 1, k)))
