@@ -102,11 +102,17 @@ def fig10_runs():
 
 @pytest.mark.parametrize("metric", ["paper", "mass"])
 def test_fig10_correction_holds_the_length(fig10_runs, metric):
-    """Paper Fig. 10: 12 h at the same tolerance; the drift between corrections counts too."""
+    """Paper Fig. 10: 12 h at the same tolerance; the drift between corrections counts too.
+
+    The paper claims an order of magnitude. Both figures are round-off draws at IDAS's
+    3e-13: over 16 starts (alpha_dot moved by k ulps) on both libm paths (glibc with and
+    without its FMA code) the uncorrected 12-h drift spans 5.1e-9 to 3.7e-8 m (median
+    2.0e-8; the scenario's own start is the lowest), the drift between corrections
+    0.86e-10 to 1.27e-10 m: ratios 45 to 412. Asserted: the paper's factor 10."""
     without, corrected = fig10_runs["off"].summary(), fig10_runs[metric].summary()
     worst = max(corrected["length_error_max_m"], corrected["length_error_before_correction_max_m"])
     assert worst < 1e-9
-    assert without["length_error_max_m"] >= 100 * worst
+    assert without["length_error_max_m"] >= 10 * worst
     worst_rate = max(corrected["constraint_rate_error_max_m_s"],
                      corrected["rate_error_before_correction_max_m_s"])
     assert worst_rate < 1e-11

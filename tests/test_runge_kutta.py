@@ -14,7 +14,7 @@ import pytest
 
 import tether_ocp
 from tether_ocp.integrators.integration import IntegrationError, IntegratorSettings, Scaling, Stepper
-from tether_ocp.integrators.runge_kutta import Tableau, dop853, dop853_event
+from tether_ocp.integrators.runge_kutta import Tableau, dop853, dop853_event, transition_step_limit
 
 from test_physics import SCENARIO_DIR, reference_for, scenario, tension_error
 
@@ -156,3 +156,52 @@ def test_rejected_last_step_shrinks():
     print(f"\nclipped and rejected: {stats}, error {end - (np.cos(100) - np.cos(120)) / 40:.1e}")
     assert stats["n_rejected"] >= 1
     assert abs(end - (np.cos(100.0) - np.cos(120.0)) / 40) <= 1e-9
+
+
+def _ramp_oscillator_errors(with_kinks: bool, rtol: float = 1e-12) -> np.ndarray:
+    """y'' + y = max(t - t_k, 0), y(0) = 1, y'(0) = 0 over 10 s for 23 kink times t_k in
+    [1.1, 3.3]: the errors at 10 s against y = cos t + s - sin s, s = t - t_k."""
+    t, y, p = ca.SX.sym("t"), ca.SX.sym("y", 2), ca.SX.sym("p", 1)
+    rhs = ca.Function("rhs", [t, y, p], [ca.vertcat(y[1], -y[0] + ca.fmax(t - p[0], 0))])
+    kinks = ca.Function("kinks", [t, y, p], [t - p[0]]) if with_kinks else None
+    integrator = dop853(dop853_event(rhs, None, kinks), rhs, 10**6)
+    errors = []
+    for kink in np.linspace(1.1, 3.3, 23):
+        end = integrator(np.array([1.0, 0.0]), np.array([kink]), rtol, 0.0, 10.0, 1, 10.0)[-1]
+        s = 10.0 - kink
+        exact = np.array([np.cos(10.0) + s - np.sin(s), -np.sin(10.0) + 1 - np.cos(s)])
+        errors.append(np.max(np.abs(end - exact)))
+    return np.array(errors)
+
+
+def test_a_kink_is_stepped_onto():
+    """A kink in the acceleration (its slope jumps at t_k) is invisible to the 8th-order
+    error estimate: a step across it is accepted with an error that the step size control
+    never sees. Told where the kink is, dop853 ends a step just past it, and the error is
+    that of a smooth run (the same oscillator without a kink before 10 s: 1.4e-12 at rtol
+    1e-12). Measured over the 23 kink times: 2.2e-12-2.4e-12 told, up to 2.9e-10 not."""
+    told, untold = _ramp_oscillator_errors(True), _ramp_oscillator_errors(False)
+    print(f"\nkink at 23 times: told max {told.max():.1e}, not told max {untold.max():.1e}")
+    assert told.max() <= 5e-12
+
+
+def test_a_narrow_feature_is_not_leapt():
+    """A feature narrower than a step (here a Gaussian bump of width w = 0.01 s in a
+    decoupled y3' on an oscillator stepping ~0.5-3 s) can fall between the stages of a step,
+    which then neither integrates nor sees it. With its transition argument (t - t_c) / w
+    the steps near it are limited (transition_step_limit) and the bump's integral
+    w sqrt(pi) comes out right. Over 21 bump times in [5, 15] s at rtol 1e-12: max error
+    1.6e-11 limited, 5.6e-10 not."""
+    t, y, p = ca.SX.sym("t"), ca.SX.sym("y", 3), ca.SX.sym("p", 2)
+    x = (t - p[0]) / p[1]
+    rhs = ca.Function("rhs", [t, y, p], [ca.vertcat(y[1], -y[0], ca.exp(-x**2))])
+    limit = ca.Function("limit", [t, y, p], [transition_step_limit(x, 1 / p[1])])
+    errors = {}
+    for name, guard in (("limited", limit), ("not limited", None)):
+        integrator = dop853(dop853_event(rhs, guard), rhs, 10**6)
+        errors[name] = max(
+            abs(integrator(np.array([1.0, 0.0, 0.0]), np.array([centre, 0.01]), 1e-12, 0.0,
+                           20.0, 1, 20.0)[-1, 2] - 0.01 * np.sqrt(np.pi))
+            for centre in np.linspace(5.0, 15.0, 21))
+    print(f"\nbump at 21 times: max error {errors}")
+    assert errors["limited"] <= 5e-11

@@ -117,8 +117,10 @@ def test_perturbed_derivatives_agree_with_central_differences():
     """fig07 (GGM01C 12x12, Sun, Moon, SRP, drag; 6000 s): the derivatives are the full
     model's, although its propagations take the central-gravity twin's Newton matrix (the
     twin's derivatives are 3 % (alpha_dot) to 49 % (beta) off here). Differences of dop853
-    runs at rtol 1e-14, whose round-off (tension ~2e-11) sets the steps: 10x fig05's (at
-    fig05's beta step the differences are 2.7e-5 off, at a tenth of it 1.6e-4)."""
+    runs at rtol 1e-14, whose round-off (tension ~1e-11) sets the steps: 10x fig05's. Over
+    4 starts (the inclination moved by k ulps) on both libm paths the beta series agrees
+    to 0.75e-6-3.3e-6 (at fig05's step 1e-5-1.7e-5, the differences' round-off), the
+    alpha_dot series to 2e-8-4.4e-8."""
     wrt = ("alpha_deg", "beta_deg", "alpha_dot_rad_s", "beta_dot_rad_s")
     derivatives = tension_sensitivity(FIG07, wrt)
     for name in ("beta_deg", "alpha_dot_rad_s"):

@@ -469,3 +469,52 @@ def test_drag_and_srp_share_the_area_parameter():
         Drag(1, area_m2=0.25, atmosphere=HarrisPriesterAtmosphere())  # needs the Sun
     assert DEFAULT_AREA_M2 == {1: 0.25, 2: 0.10} and DEFAULT_CD == 2.2 and DEFAULT_CR == 1.3
     assert ASTRONOMICAL_UNIT_M == AU
+
+
+@pytest.mark.parametrize("model", [ExponentialAtmosphere(), HarrisPriesterAtmosphere()],
+                         ids=lambda m: m.name)
+def test_kinks_change_sign_at_the_band_boundaries(model):
+    """The atmosphere's kinks (where the density's slope jumps) are exactly its band
+    boundaries: between 1 m below and 1 m above boundary i only entry i changes sign."""
+    table = VALLADO_TABLE_8_4 if model.name == "exponential" else HARRIS_PRIESTER_TABLE_3_8[:-1]
+    boundaries = [1e3 * row[0] for row in table[1:]]
+    r = ca.SX.sym("r", 3)
+    kinks = ca.Function("kinks", [r], [model.kinks(r, 0.0)])
+    a = WGS84.equatorial_radius_m  # the geodetic height on the equator is |r| - a
+    assert kinks.size1_out(0) == len(boundaries)
+    for i, height in enumerate(boundaries):
+        below = np.sign(np.asarray(kinks([a + height - 1.0, 0, 0])).ravel())
+        above = np.sign(np.asarray(kinks([a + height + 1.0, 0, 0])).ravel())
+        assert list(np.flatnonzero(below != above)) == [i]
+
+
+def test_shadow_transition_and_its_rate_along_an_orbit():
+    """The model's transition argument of radiation pressure is the shadow's (it changes
+    sign at the shadow's edge, |x| < 1 in the penumbra) and its rate the time derivative
+    along the motion: central differences of the argument over 0.1 s on a propagated fig07
+    orbit, through a shadow crossing, agree to 1e-6 of the largest rate."""
+    import tether_ocp
+    from pathlib import Path
+
+    from tether_ocp.integrators.integration import IntegratorSettings, Scaling, Stepper
+
+    scenario = tether_ocp.load_scenario(Path(__file__).parents[1] / "scenarios"
+                                        / "fig07_perturbed_baseline.toml").updated(
+        {"propagation": {"duration_s": 6000.0, "output_step_s": 10.0}})
+    model, p, x0 = tether_ocp.prepare(scenario)
+    f = ca.Function("f", [model.t, model.x, model.params.symbol],
+                    [model.transition_expr, model.transition_rate_expr])
+    settings, scaling = IntegratorSettings("dop853", 1e-13), Scaling.at_initial_state(model, x0, p)
+    coarse = Stepper(model, settings, scaling, outputs=600).outputs(x0, p, 0.0, 6000.0)
+    argument = np.asarray(f(10.0 * np.arange(1, 601)[None, :], coarse.T, p)[0])
+    assert argument.shape == (2, 600)  # one per satellite
+    k = np.flatnonzero(np.diff(np.sign(argument[0])))[0]  # a shadow edge after 10 (k + 1) s
+    times = 10.0 * (k + 1) + 0.05 * np.arange(1, 401)  # 20 s through the edge
+    fine = Stepper(model, settings, scaling, outputs=400).outputs(coarse[k], p,
+                                                                   10.0 * (k + 1), 20.0)
+    argument, rate = (np.asarray(v) for v in f(times[None, :], fine.T, p))
+    differences = (argument[:, 2:] - argument[:, :-2]) / 0.1
+    print(f"\nshadow edge near t = {times[0]:.0f} s: |x| down to {np.abs(argument).min():.2e}, "
+          f"rate {np.abs(rate).max():.3f} 1/s")
+    assert np.min(np.abs(argument)) < 1  # the run crosses the penumbra
+    assert np.max(np.abs(differences - rate[:, 1:-1])) <= 1e-6 * np.max(np.abs(rate))

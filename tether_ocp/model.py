@@ -50,8 +50,8 @@ class TetherModel:
     core : the model as one Function (t, x, z, p, y) -> (xdot, alg, d alg/dz, the tension
         solved from alg = 0, the ODE with it, a_cm, 1/2 (d.d - L^2), L, the satellites'
         states, the relative states, the state of the relative y, the central twin's xdot
-        and alg, the energy or nothing): everything else is derived from it, whether it
-        was just built or loaded.
+        and alg, the energy or nothing, the transitions, their rates and the kinks):
+        everything else is derived from it, whether it was just built or loaded.
     structure_key : the key of :attr:`core` in :mod:`tether_ocp.model_cache` when it was
         keyed there (it then determines every expression of the model), else None.
     xdot : state derivative as a function of (t, x, z, p).
@@ -59,6 +59,12 @@ class TetherModel:
     tension_expr : T solved from ``alg`` = 0, a function of (t, x, p).
     energy, energy_change : total energy (J) of (t, x, p) and its first-order change
         for a small state change dx; None unless the system is conservative.
+    transition_expr, transition_rate_expr : (k,) the arguments of the forces' narrow
+        transitions (a force's ``transition``: the shadow's edge), a function of (t, x, p)
+        whose magnitude falls below 1 inside one, and their time derivatives (1/s); k = 0
+        when no force has one.
+    kinks_expr : the forces' ``kinks`` of (t, x, p) stacked, functions that change sign
+        where a force's formula switches (empty when none does).
     constraint_position, constraint_velocity : 1/2 (d.d - L^2) and d.d' - L L'.
     """
 
@@ -142,6 +148,13 @@ class TetherModel:
             energy = (0.5 * m * ca.dot(v_cm, v_cm) + 0.5 * (m1 * m2 / m) * ca.dot(d_dot, d_dot)
                       + m1 * potentials[0] + m2 * potentials[1])
         slope, tension, ode = _eliminate_tension(xdot, algebraic[0], z)
+        transition = ca.vertcat(ca.SX(0, 1), *(
+            force.transition(r, t, p) for forces, r in ((self.forces1, r1), (self.forces2, r2))
+            for force in forces if hasattr(force, "transition")))
+        transition_rate = ca.substitute(self._time_derivative(transition, xdot), z, tension)
+        kinks = ca.vertcat(ca.SX(0, 1), *(
+            force.kinks(r, t, p) for forces, r in ((self.forces1, r1), (self.forces2, r2))
+            for force in forces if hasattr(force, "kinks")))
         y = ca.SX.sym("y", 12)  # read as (r_cm, v_cm, d, d')
         from_relative = (y if self.layout == "relative"
                          else ca.vertcat(*_relative_to_satellites(y, m2 / m)))
@@ -150,11 +163,11 @@ class TetherModel:
             [xdot, algebraic[0], slope, tension, ode, a_cm,
              constraint_position, length_expr, ca.vertcat(r1, v1, r2, v2),
              ca.vertcat(r_cm, v_cm, d, d_dot), from_relative, central_xdot, algebraic[1],
-             energy],
+             energy, transition, transition_rate, kinks],
             ["t", "x", "z", "p", "y"],
             ["xdot", "alg", "dalg_dT", "T", "ode", "a_cm", "constraint_position", "L",
              "satellites", "relative", "from_relative", "central_xdot", "central_alg",
-             "energy"])
+             "energy", "transition", "transition_rate", "kinks"])
 
     def _derive(self) -> None:
         """The expressions and Functions of the model, from :attr:`core`."""
@@ -162,7 +175,8 @@ class TetherModel:
         y = ca.SX.sym("y", 12)
         (self.xdot, self.alg, slope, self.tension_expr, self.ode_expr, a_cm,
          self.constraint_position, self.length_expr, satellites, relative, from_relative,
-         central_xdot, central_alg, energy) = self.core(t, x, tension, p, y)
+         central_xdot, central_alg, energy, self.transition_expr,
+         self.transition_rate_expr, self.kinks_expr) = self.core(t, x, tension, p, y)
         self._central = (central_xdot, central_alg)
         length_rate = ca.jacobian(self.length_expr, t)
         self.constraint_velocity = self._time_derivative(self.constraint_position)

@@ -51,6 +51,11 @@ class Atmosphere(Protocol):
     def density(self, r: ca.SX, t: ca.SX, sun_position: SunPosition | None) -> ca.SX:
         ...
 
+    def kinks(self, r: ca.SX, t: ca.SX) -> ca.SX:
+        """Height above each band boundary, m (a vector): the density's slope (or value)
+        jumps where an entry changes sign."""
+        ...
+
 
 def _height_m(ellipsoid: Ellipsoid, earth_axis: EarthAxis | None, r: ca.SX, t: ca.SX) -> ca.SX:
     """Geodetic height (m) of the inertial position r at t above ``ellipsoid``."""
@@ -147,6 +152,11 @@ class ExponentialAtmosphere:
             for h0_km, rho0, scale_km in VALLADO_TABLE_8_4
         ]
         return ca.exp(_select_band(height, starts, log_rho))
+
+    def kinks(self, r: ca.SX, t: ca.SX = 0.0) -> ca.SX:
+        """Height above each of the 27 band boundaries, m (see :class:`Atmosphere`)."""
+        height = _height_m(self.ellipsoid, self.earth_axis, r, t)
+        return ca.vertcat(*(height - 1e3 * h0_km for h0_km, _, _ in VALLADO_TABLE_8_4[1:]))
 
 
 # --------------------------------------------------------------------------- Harris-Priester
@@ -278,6 +288,11 @@ class HarrisPriesterAtmosphere:
         half_angle_cos_sq = ca.fmax((1.0 + cos_psi) / 2.0, 0.0)  # cos^2(psi/2)
         bulge = half_angle_cos_sq ** (self.exponent / 2.0)
         return rho_min + (rho_max - rho_min) * bulge
+
+    def kinks(self, r: ca.SX, t: ca.SX) -> ca.SX:
+        """Height above each of the 48 interior table heights, m (see :class:`Atmosphere`)."""
+        height = _height_m(self.ellipsoid, self.earth_axis, r, t)
+        return ca.vertcat(*(height - 1e3 * row[0] for row in HARRIS_PRIESTER_TABLE_3_8[1:-1]))
 
     @staticmethod
     def _log_interpolate(height: ca.SX, column: int) -> ca.SX:

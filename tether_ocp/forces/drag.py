@@ -111,5 +111,10 @@ class Drag:
         ballistic = p[self._cd] * p[self._area] / p[self._mass]  # m^2/kg
         return -0.5 * rho * ballistic * ca.norm_2(v_rel) * v_rel
 
+    def kinks(self, r: ca.SX, t: ca.SX, p: Mapping[str, ca.SX]) -> ca.SX:
+        """The atmosphere's band boundaries (``Atmosphere.kinks``): the drag's slope jumps
+        where an entry changes sign."""
+        return self.atmosphere.kinks(r, t)
+
     def potential(self, r: ca.SX, t: ca.SX, p: Mapping[str, ca.SX]) -> None:
         return None

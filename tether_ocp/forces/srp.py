@@ -82,6 +82,14 @@ def shadow_factor(r, sun, shadow_width: float = 1.0, ellipsoid: Ellipsoid = WGS8
     -------
     Scalar nu in [0, 1], the same type (SX, MX, DM) as the inputs.
     """
+    x = shadow_argument(r, sun, shadow_width, ellipsoid, axis)
+    x = ca.fmin(ca.fmax(x, -_SATURATION), _SATURATION)
+    return 0.5 + (ca.tanh(x) / ca.cosh(x) + 2.0 * ca.atan(ca.tanh(x / 2.0))) / math.pi
+
+
+def shadow_argument(r, sun, shadow_width: float = 1.0, ellipsoid: Ellipsoid = WGS84, axis=None):
+    """x = (c - b) / (w a) of :func:`shadow_factor`, not saturated (-): negative in the
+    Earth's shadow, positive in sunlight, the penumbra about |x| < 1. Same arguments."""
     r = ellipsoid.to_sphere(r, axis)
     to_sun = ellipsoid.to_sphere(sun, axis) - r
     sun_distance = ca.norm_2(to_sun)
@@ -92,9 +100,7 @@ def shadow_factor(r, sun, shadow_width: float = 1.0, ellipsoid: Ellipsoid = WGS8
     to_sun_unit = to_sun / sun_distance
     sin_c = ca.sqrt(ca.sumsqr(ca.cross(to_earth_unit, to_sun_unit)) + _ANGLE_FLOOR**2)
     separation = ca.atan2(sin_c, ca.dot(to_earth_unit, to_sun_unit))
-    x = (separation - earth_radius_apparent) / (shadow_width * sun_radius_apparent)
-    x = ca.fmin(ca.fmax(x, -_SATURATION), _SATURATION)
-    return 0.5 + (ca.tanh(x) / ca.cosh(x) + 2.0 * ca.atan(ca.tanh(x / 2.0))) / math.pi
+    return (separation - earth_radius_apparent) / (shadow_width * sun_radius_apparent)
 
 
 class SolarRadiationPressure:
@@ -180,6 +186,12 @@ class SolarRadiationPressure:
         nu = shadow_factor(r, sun, self.shadow_width, axis=axis)
         pressure = SOLAR_PRESSURE_N_M2 * (ASTRONOMICAL_UNIT_M / distance) ** 2
         return nu * pressure * p[self._cr] * p[self._area] / p[self._mass] * from_sun / distance
+
+    def transition(self, r: ca.SX, t: ca.SX, p: Mapping[str, ca.SX]) -> ca.SX:
+        """The shadow's argument x (:func:`shadow_argument`): the force changes from full
+        to none across |x| < 1, in ~8 s at 400 km, far less than a step of the orbit."""
+        axis = None if self.earth_axis is None else self.earth_axis(t)
+        return shadow_argument(r, self.sun_position(t), self.shadow_width, axis=axis)
 
     def potential(self, r: ca.SX, t: ca.SX, p: Mapping[str, ca.SX]) -> None:
         return None

@@ -47,7 +47,7 @@ from tether_ocp.model import TetherModel
 from tether_ocp.integrators import runge_kutta, stepping
 from tether_ocp.integrators import taylor as taylor_module
 from tether_ocp.integrators.oracle import oracle, physical_indices, variational_oracle
-from tether_ocp.integrators.runge_kutta import dop853, dop853_event
+from tether_ocp.integrators.runge_kutta import dop853, dop853_event, transition_step_limit
 from tether_ocp.integrators.stepping import OneStepIntegrator, driver_source, event_name
 from tether_ocp.integrators.taylor import (UnsupportedModelError, require_recurrences, taylor,
                                            taylor_event, taylor_order)
@@ -337,12 +337,15 @@ def _build_one_step(model: TetherModel, settings: IntegratorSettings, scales: ca
 
     def make():
         rhs = _scaled_rhs(model, scales, y)
+        guards = [_scaled_step_limit(model, scales, y), _scaled_kinks(model, scales, y)]
         # dop853 not for the host: its fused multiply-adds made fig07 at rtol 1e-13 end with
         # a tension error of 1.9e-9 instead of 1.4e-10 (the perturbations' differences)
         flags = PORTABLE_FLAGS if dop else HOST_FLAGS
-        event = partial(dop853_event, rhs) if dop else partial(taylor_event, rhs, order)
+        event = (partial(dop853_event, rhs, *guards) if dop
+                 else partial(taylor_event, rhs, order))
         # the key: the model, the method and its order, and the code that builds the loop
         key = "\n".join([settings.method, str(order), model.identity(rhs),
+                         *(model.identity(g) for g in guards if g is not None),
                          _one_step_code()])
         name = event_name(settings.method)
         library, info = compiled_library(name, key, lambda: [event()], flags,
@@ -460,6 +463,29 @@ def _scaled_rhs(model: TetherModel, scales: ca.SX, y: ca.SX) -> ca.Function:
     s = scales[:12]
     ode = ca.substitute(model.ode_expr, ca.vertcat(model.t, model.x), ca.vertcat(t, s * y)) / s
     return ca.Function("rhs", [t, y, ca.vertcat(model.params.symbol, scales)], [ode])
+
+
+def _scaled_step_limit(model: TetherModel, scales: ca.SX, y: ca.SX) -> ca.Function | None:
+    """limit(t, y, (p, scales)), s: :func:`~tether_ocp.integrators.runge_kutta.
+    transition_step_limit` of the forces' transitions at (t, x = s y); None if no force has
+    one."""
+    if model.transition_expr.numel() == 0:
+        return None
+    t = ca.SX.sym("t")
+    argument, rate = ca.substitute([model.transition_expr, model.transition_rate_expr],
+                                   [model.t, model.x], [t, scales[:12] * y])
+    return ca.Function("step_limit", [t, y, ca.vertcat(model.params.symbol, scales)],
+                       [transition_step_limit(argument, rate)])
+
+
+def _scaled_kinks(model: TetherModel, scales: ca.SX, y: ca.SX) -> ca.Function | None:
+    """kinks(t, y, (p, scales)): ``model.kinks_expr`` at x = s y; None if it is empty."""
+    if model.kinks_expr.numel() == 0:
+        return None
+    t = ca.SX.sym("t")
+    kinks = ca.substitute(model.kinks_expr, ca.vertcat(model.t, model.x),
+                          ca.vertcat(t, scales[:12] * y))
+    return ca.Function("kinks", [t, y, ca.vertcat(model.params.symbol, scales)], [kinks])
 
 
 def _advance_one_step(integrator: OneStepIntegrator, scaling: Scaling,

@@ -56,30 +56,56 @@ def _combination(weights, vectors):
     return sum(w * v for w, v in zip(weights, vectors) if w != 0)
 
 
-def dop853_event(rhs: ca.Function) -> ca.Function:
+STEP_FRACTION = 0.5
+"""The furthest one step may carry a force's transition argument x (a force's
+``transition``, e.g. the shadow's edge) at its present rate: this fraction of |x|, and of 1
+within the transition (|x| < 1). A step longer than the transition can hold it between
+two stages, where the error estimate does not see it: on fig07 (a penumbra of ~8 s, steps
+of ~69 s) one step in 1500 was accepted with a local error 1e5 times the tolerance."""
+
+KINK_FRACTION = 1e-8
+"""How close to a force's kink (``kinks``) an accepted step may begin or end if it holds one,
+as a fraction of the step the error control asks for. Across a kink of the acceleration's
+slope the solution is not smooth, which the 8th-order error estimate does not see: on
+fig07, one step of 61 s across a table height of the Harris-Priester density was accepted
+with a local error 1e5 times the tolerance. The error of a step that holds a kink falls as
+the square of the shorter part on either side of it."""
+
+
+def dop853_event(rhs: ca.Function, step_limit: ca.Function | None = None,
+                 kinks: ca.Function | None = None) -> ca.Function:
     """The event of DOP853 attempts for ``rhs(t, y, p) -> dy/dt`` (y scaled to O(1)).
 
-    Carry (t, h, accepted, rejected, y, f(t, y)); record payload (y_old, F_0..F_6) for
+    Carry (t, h, accepted, rejected, y, f(t, y), t_land); record payload (y_old, F_0..F_6) for
     the steps that contain an output (see :mod:`tether_ocp.integrators.stepping`). Tolerance: each
     step's error estimate, scaled by rtol (1 + max(|y|, |y_new|)) per component, has
-    RMS <= 1.
+    RMS <= 1. ``step_limit(t, y, p)``, if given, is the longest step (s) allowed from
+    (t, y): a step it shortens, like one shortened to end at t_end, keeps the longer
+    step size for the next attempt unless the error asks for less. ``kinks(t, y, p)``, if
+    given, are functions that change sign where the right-hand side's slope jumps: an
+    attempt that crosses one further than :data:`KINK_FRACTION` of h from either end is
+    rejected and tried again to end just past the first crossing (linearly interpolated:
+    the carry's last entry is where the next step ends at the latest, t_end if no kink is
+    ahead); the step after it takes the step size h again.
     """
     tab = Tableau.dop853()
     n = rhs.size1_in(1)
     # MX: the stages call rhs (generated once) instead of inlining 16 copies of it
-    c = ca.MX.sym("c", HEAD + 2 * n)
+    c = ca.MX.sym("c", HEAD + 2 * n + 1)
     q = ca.MX.sym("q", 4 + rhs.size1_in(2))
     t, h, accepted, rejected = ca.vertsplit(c[:HEAD])
-    y, f0 = c[HEAD:HEAD + n], c[HEAD + n:]
+    y, f0, land = c[HEAD:HEAD + n], c[HEAD + n:HEAD + 2 * n], c[HEAD + 2 * n]
     t_end, rtol, p = q[2], q[3], q[4:]
 
-    clipped = h >= t_end - t
-    step = ca.if_else(clipped, t_end - t, h)
+    allowed = h if step_limit is None else ca.fmin(h, step_limit(t, y, p))
+    reach = ca.fmin(t_end, land)  # the step ends there at the latest, exactly
+    clipped = allowed >= reach - t
+    step = ca.if_else(clipped, reach - t, allowed)
     stages = [f0]
     for i in range(1, len(tab.c)):
         stages.append(rhs(t + tab.c[i] * step, y + step * _combination(tab.a[i], stages), p))
     y_new = y + step * _combination(tab.b, stages)
-    t_new = ca.if_else(clipped, t_end, t + step)
+    t_new = ca.if_else(clipped, reach, t + step)
     stages.append(rhs(t_new, y_new, p))
     scale = rtol * (1 + ca.fmax(ca.fabs(y), ca.fabs(y_new)))
     err5 = ca.sumsqr(_combination(tab.e5, stages) / scale)
@@ -88,12 +114,22 @@ def dop853_event(rhs: ca.Function) -> ca.Function:
     error = ca.if_else(error <= 1e300, error, 1e300)  # NaN or inf (a wild trial step): reject
     accept = error <= 1
     factor = ca.fmin(MAX_FACTOR, ca.fmax(MIN_FACTOR, SAFETY * ca.power(error + 1e-300, _EXPONENT)))
+    # a step cut short (to land on t_end or a kink, or by the limit) says nothing against
+    # the longer h
+    following = ca.if_else(ca.logic_and(accept, step < h), ca.fmax(h, step * factor),
+                           step * factor)
+    next_land = t_end  # no kink ahead
+    if kinks is not None:
+        fraction = _first_crossing(kinks)(t, y, t_new, y_new, p)
+        across = step * ca.fmin(fraction, 1 - fraction) > KINK_FRACTION * h
+        next_land = ca.if_else(across, t + step * fraction + 0.5 * KINK_FRACTION * h, t_end)
+        following = ca.if_else(ca.logic_and(across, accept), h, following)
+        accept = ca.logic_and(accept, ca.logic_not(across))
     carry = ca.vertcat(
         ca.if_else(accept, t_new, t),
-        # a step cut short to land on t_end says nothing against the longer h
-        ca.if_else(ca.logic_and(accept, clipped), ca.fmax(h, step * factor), step * factor),
+        following,
         accepted + accept, rejected + (1 - accept),
-        ca.if_else(accept, y_new, y), ca.if_else(accept, stages[-1], f0))
+        ca.if_else(accept, y_new, y), ca.if_else(accept, stages[-1], f0), next_land)
 
     k_in, y_end = ca.MX.sym("k", n, len(stages)), ca.MX.sym("y_new", n)
     extra = [k_in[:, j] for j in range(len(stages))]
@@ -111,6 +147,24 @@ def dop853_event(rhs: ca.Function) -> ca.Function:
     attempt = ca.Function("dop853_attempt", [c, q], [
         carry, dense(needed, c, q, ca.horzcat(*stages), y_new)])
     return event_function("dop853", attempt, _interpolant(n))
+
+
+def transition_step_limit(argument: ca.SX, rate: ca.SX) -> ca.SX:
+    """The longest step (s) that carries no transition argument x_i (``argument``, rates
+    ``rate`` in 1/s) further than :data:`STEP_FRACTION` of max(|x_i|, 1): a step limit for
+    :func:`dop853_event` (inf where every rate is 0)."""
+    return ca.mmin(STEP_FRACTION * ca.fmax(ca.fabs(argument), 1.0) / ca.fabs(rate))
+
+
+def _first_crossing(kinks: ca.Function) -> ca.Function:
+    """(t0, y0, t1, y1, p) -> the fraction of the way from (t0, y0) to (t1, y1) at which the
+    first of ``kinks`` changes sign, linearly interpolated (inf if none does)."""
+    n, k = kinks.size1_in(1), kinks.size1_in(2)
+    t0, t1, y0, y1, p = (ca.SX.sym(name, size) for name, size in
+                         (("t0", 1), ("t1", 1), ("y0", n), ("y1", n), ("p", k)))
+    before, after = kinks(t0, y0, p), kinks(t1, y1, p)
+    fraction = ca.if_else(before * after < 0, before / (before - after), ca.inf)
+    return ca.Function("first_kink", [t0, y0, t1, y1, p], [ca.mmin(fraction)])
 
 
 def _interpolant(n: int) -> ca.Function:
@@ -131,7 +185,8 @@ def dop853(loop: ca.Function | Path, rhs: ca.Function, max_attempts: int) -> One
 
     def start(t0, y0, p, rtol, t_end):
         f0 = np.asarray(rhs(t0, y0, p)).ravel()
-        return np.concatenate(([t0, _initial_step(y0, f0, rtol, t_end - t0), 0, 0], y0, f0))
+        return np.concatenate(([t0, _initial_step(y0, f0, rtol, t_end - t0), 0, 0], y0, f0,
+                               [t_end]))
 
     return OneStepIntegrator("dop853", loop, start, max_attempts)
 
