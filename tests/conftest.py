@@ -2,9 +2,24 @@
 
 The suite builds hundreds of model variants; compiling each to C would cost far more
 than it saves, so tests run CasADi's virtual machine unless a test switches the
-compiled path on itself (tests/test_compiled.py does, with its own cache directory).
+compiled path on itself (the ``compiling`` fixture, with its own cache directory).
 """
 
 import os
 
+import pytest
+
 os.environ.setdefault("TETHER_OCP_COMPILE", "0")
+
+
+@pytest.fixture
+def compiling(tmp_path, monkeypatch):
+    """The compiled path, as a user runs it, with an empty cache of its own (its path)."""
+    from tether_ocp.integrators import compiled
+
+    monkeypatch.setenv("TETHER_OCP_COMPILE", "1")
+    monkeypatch.setenv("TETHER_OCP_CACHE", str(tmp_path))
+    monkeypatch.delenv("TETHER_OCP_CC", raising=False)
+    if compiled.compiler() is None:
+        pytest.skip("no C compiler on this machine")
+    return tmp_path

@@ -15,16 +15,6 @@ SCENARIO = tether_ocp.load_scenario(
 ).updated({"propagation": {"duration_s": 3000.0, "integrator": "idas"}})
 
 
-@pytest.fixture
-def compiling(tmp_path, monkeypatch):
-    monkeypatch.setenv("TETHER_OCP_COMPILE", "1")
-    monkeypatch.setenv("TETHER_OCP_CACHE", str(tmp_path))
-    monkeypatch.delenv("TETHER_OCP_CC", raising=False)
-    if compiled.compiler() is None:
-        pytest.skip("no C compiler on this machine")
-    return tmp_path
-
-
 def test_second_run_loads_the_compiled_model_from_the_cache(compiling):
     first = tether_ocp.simulate(SCENARIO)
     second = tether_ocp.simulate(SCENARIO)
