@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import tether_ocp
@@ -63,6 +64,25 @@ def test_what_the_key_leaves_out_changes_no_expression(change):
         assert _key(other) != _key(FIG07)
 
 
+def test_profiles_with_as_many_knots_share_a_key(tmp_path):
+    """A [tether] profile's knots are parameters: two files of as many knots (other values,
+    other paths, as the deployment's re-simulation writes them) give one key and one model;
+    a third with another count another key."""
+    from tether_ocp.deployment.profile import KnotProfile
+
+    def scenario_with(name, lengths):
+        t = 100.0 * np.arange(len(lengths))
+        KnotProfile(t, lengths, np.zeros(len(lengths)), np.zeros(len(lengths))).to_csv(
+            tmp_path / name)
+        return FIG07.updated({"tether": {"profile": str(tmp_path / name)}})
+
+    first = scenario_with("a.csv", [1.0, 4.0, 10.0])
+    second = scenario_with("b.csv", [2.0, 6.0, 10.0])
+    third = scenario_with("c.csv", [1.0, 3.0, 6.0, 10.0])
+    assert _key(first) == _key(second) != _key(third)
+    assert _fresh(first).core.serialize() == _fresh(second).core.serialize()
+
+
 @pytest.mark.parametrize("change", [
     {"forces": {"degree": 8, "order": 8}},
     {"forces": {"srp": False}},
@@ -80,7 +100,7 @@ def test_a_model_loaded_from_the_cache_is_the_model_built(tmp_path, monkeypatch)
         pytest.skip("no C compiler on this machine")
     monkeypatch.setattr(model_cache, "_CORES", {})
     built = tether_ocp.build_model(FIG07)
-    assert len(list(tmp_path.glob("model-*.casadi"))) == 1
+    assert len(list(tmp_path.glob("build-*/model-*.casadi"))) == 1
     model_cache._CORES.clear()  # another process: the core comes from the file
     loaded = tether_ocp.build_model(FIG07)
     assert loaded.core is not built.core

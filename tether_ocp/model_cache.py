@@ -9,28 +9,27 @@ The key is what the model's expressions depend on and nothing more: the scenario
 the values that are only parameter values or the initial state (:data:`DATA_KEYS`;
 ``tests/test_model_cache.py`` checks that changing each of them changes no expression),
 the names of the parameters (they hold the environment's slots and a knot profile's knots),
-the package's own files (the gravity fields and tables a scenario can name are among them,
-and their coefficients are constants of the expressions) and CasADi's version. Without a
-compiler (``TETHER_OCP_COMPILE=0``) the cores are kept in the process only, like the
-interpreted Functions.
+the package build (:func:`~tether_ocp.integrators.cache.package_build`: the gravity fields
+and tables a scenario can name are among its files, and their coefficients are constants of
+the expressions) and CasADi's version. Without a compiler (``TETHER_OCP_COMPILE=0``) the
+cores are kept in the process only, like the interpreted Functions.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
-import os
 from collections.abc import Callable, Sequence
-from functools import lru_cache
 
 import casadi as ca
 
-from tether_ocp.integrators.compiled import cache_dir, compiler, stored
+from tether_ocp.integrators.cache import build_dir, claim, package_build, stored
+from tether_ocp.integrators.compiled import compiler
 from tether_ocp.model import TetherModel
 
 DATA_KEYS = {
     "satellites": ("m1_kg", "m2_kg", "area1_m2", "area2_m2", "cd1", "cd2", "cr1", "cr2"),
-    "tether": ("length_m",),
+    "tether": ("length_m", "profile"),  # a profile's knots are parameters (their count in the names)
     "orbit": ("altitude_km", "semi_major_axis_km", "eccentricity", "inclination_deg",
               "raan_deg", "arg_perigee_deg", "true_anomaly_deg"),
     "propagation": ("duration_s", "duration_orbits", "output_step_s", "integrator",
@@ -52,7 +51,7 @@ def structure_key(raw: dict, parameter_names: Sequence[str]) -> str:
                           if key not in DATA_KEYS.get(table, ())}
                          if isinstance(entries, dict) else entries)
                  for table, entries in raw.items() if table not in DATA_TABLES}
-    text = json.dumps([structure, list(parameter_names), _package_files(), ca.__version__],
+    text = json.dumps([structure, list(parameter_names), package_build(), ca.__version__],
                       sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:20]
 
@@ -61,9 +60,9 @@ def cached_model(key: str, make: Callable[[ca.Function | None], TetherModel]) ->
     """The model ``make(core)`` derives from the core under ``key`` (from this process or
     the cache directory); without one, ``make(None)`` builds it and its core is kept."""
     core = _CORES.get(key)
-    path = cache_dir() / f"model-{key}.casadi"
+    path = build_dir() / f"model-{key}.casadi"
     keep = compiler() is not None
-    if core is None and keep and path.exists():
+    if core is None and keep and claim(path):
         try:
             core = ca.Function.load(str(path))
         except RuntimeError:  # a truncated or foreign file: build it again
@@ -80,18 +79,3 @@ def cached_model(key: str, make: Callable[[ca.Function | None], TetherModel]) ->
             model.core.save(str(partial))
     _CORES[key] = model.core
     return model
-
-
-@lru_cache(maxsize=1)
-def _package_files() -> list[tuple[str, int, int]]:
-    """(path, size, modification time) of every file of the package: its code and data
-    define the models (an edited module makes new keys). os.walk: 1 ms, Path.rglob 10."""
-    root = os.path.dirname(os.path.abspath(__file__))
-    files = []
-    for folder, subfolders, names in os.walk(root):
-        subfolders[:] = [name for name in subfolders if name != "__pycache__"]
-        for name in names:
-            path = os.path.join(folder, name)
-            stat = os.stat(path)
-            files.append((os.path.relpath(path, root), stat.st_size, stat.st_mtime_ns))
-    return sorted(files)
