@@ -24,7 +24,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import brentq
 
 from tether_ocp.deployment.problem import DeploymentProblem
 from tether_ocp.deployment.profile import KnotProfile
@@ -42,21 +41,26 @@ def constant_deceleration(problem: DeploymentProblem) -> KnotProfile:
 
     Raises
     ------
-    ValueError : no ejection speed, or the deceleration it needs exceeds the limit.
+    ValueError : no ejection speed, or the deceleration it needs exceeds the limit, or the
+        jerk limit cannot end it within the distance.
     """
     s = problem.settings
     v0, distance, jerk = s.ejection_speed_m_s, s.final_length_m - s.initial_length_m, s.max_jerk_m_s3
     if v0 <= 0:
         raise ValueError("no ejection speed: nothing to decelerate")
 
-    def stop_short(a: float) -> float:  # distance covered minus the distance to L_f
-        ramp = a / jerk  # L'' from -a back to 0
-        v1 = 0.5 * a * ramp  # speed when the ramp starts
-        return (v0**2 - v1**2) / (2 * a) + a * ramp**2 / 6 - distance
-
-    nominal = v0**2 / (2 * distance)
-    a = brentq(stop_short, nominal, min(4 * nominal, math.sqrt(2 * v0 * jerk)), xtol=1e-16,
-               rtol=1e-15) if stop_short(nominal) > 0 else nominal
+    # Decelerating at a, then ramping L'' from -a back to 0 at the jerk limit (ramp a/j,
+    # entered at v1 = a^2 / (2 j)), covers (v0^2 - v1^2) / (2 a) + a^3 / (6 j^2); equal to the
+    # distance D where g(a) = a^4 / (12 j^2) - 2 D a + v0^2 = 0: the smallest positive root
+    # (near v0^2 / (2 D), the ramp's share being small), polished by Newton's method.
+    quartic = np.array([1 / (12 * jerk**2), 0.0, 0.0, -2 * distance, v0**2])
+    positive = [r.real for r in np.roots(quartic) if abs(r.imag) <= 1e-9 * abs(r) and r.real > 0]
+    if not positive:
+        raise ValueError(f"no constant deceleration stops {v0:g} m/s within {distance:g} m "
+                         f"with the jerk limited to {jerk:g} m/s^3")
+    a = float(min(positive))
+    for _ in range(2):
+        a -= np.polyval(quartic, a) / np.polyval(np.polyder(quartic), a)
     if a > s.max_accel_m_s2:
         raise ValueError(f"stopping from {v0:g} m/s within {distance:g} m needs a deceleration "
                          f"of {a:.3g} m/s^2, above max_accel_m_s2 = {s.max_accel_m_s2:g}")

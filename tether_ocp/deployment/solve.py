@@ -32,6 +32,13 @@ SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 """IPOPT return statuses taken as a solution."""
 
 
+MUMPS_OPTIONS = {"mumps_scaling": 0}
+"""IPOPT's linear solver without its own scaling of the KKT matrix: the NLP is scaled to
+O(1) already (:mod:`tether_ocp.deployment.transcription`), and MUMPS's automatic scaling
+(77) cost deploy_10m 8.7 s in 73 iterations, against 1.1 s in 45 without it (the same t_f
+to 1e-11), most of it in factorizations repeated while IPOPT corrected the inertia."""
+
+
 @dataclass(frozen=True)
 class SolverOptions:
     """IPOPT through CasADi's ``nlpsol``.
@@ -64,7 +71,8 @@ class SolverOptions:
     def nlpsol_options(self) -> dict:
         return {"expand": self.expand, "print_time": False,
                 "ipopt": {"max_iter": self.max_iter, "tol": self.tol,
-                          "print_level": self.print_level, "sb": "yes", **self.ipopt}}
+                          "print_level": self.print_level, "sb": "yes",
+                          **MUMPS_OPTIONS, **self.ipopt}}
 
 
 @dataclass(frozen=True)
