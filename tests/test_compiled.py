@@ -18,7 +18,7 @@ SCENARIO = tether_ocp.load_scenario(
 def test_second_run_loads_the_compiled_model_from_the_cache(compiling):
     first = tether_ocp.simulate(SCENARIO)
     second = tether_ocp.simulate(SCENARIO)
-    files = list(compiling.glob("tether_idas-*.so"))
+    files = list(compiling.glob("build-*/tether_idas-*.so"))
     print(f"cold build {first.build_s:.2f} s, warm {second.build_s:.2f} s")
     assert first.summary()["cache_hit"] is False and second.summary()["cache_hit"] is True
     assert len(files) == 1  # the grid integrator and the stepper are made around one oracle
@@ -28,11 +28,11 @@ def test_second_run_loads_the_compiled_model_from_the_cache(compiling):
 
 def test_a_process_loads_each_compiled_model_once(compiling):
     first = tether_ocp.simulate(SCENARIO)
-    for file in compiling.glob("tether_idas-*.so"):
+    for file in compiling.glob("build-*/tether_idas-*.so"):
         file.unlink()
     again = tether_ocp.simulate(SCENARIO)  # served from memory: nothing read, nothing rebuilt
     assert again.summary()["cache_hit"] is True
-    assert not list(compiling.glob("tether_idas-*.so"))
+    assert not list(compiling.glob("build-*/tether_idas-*.so"))
     np.testing.assert_array_equal(first.tension_N, again.tension_N)
 
 
@@ -93,10 +93,10 @@ def test_a_changed_model_is_a_new_cache_entry(compiling):
     # masses are parameters, not constants: the same compiled model serves
     assert other.summary()["cache_hit"] is True
     tether_ocp.simulate(SCENARIO.updated({"propagation": {"rtol": 1e-11}}))
-    assert len(list(compiling.glob("tether_idas-*.so"))) == 1  # rtol is data of the oracle
+    assert len(list(compiling.glob("build-*/tether_idas-*.so"))) == 1  # rtol is data of the oracle
     changed = tether_ocp.simulate(SCENARIO.updated({"propagation": {"layout": "satellites"}}))
     assert changed.summary()["cache_hit"] is False
-    assert len(list(compiling.glob("tether_idas-*.so"))) == 2
+    assert len(list(compiling.glob("build-*/tether_idas-*.so"))) == 2
 
 
 def test_without_a_compiler_the_virtual_machine_runs_with_one_warning(compiling, monkeypatch):
@@ -105,20 +105,20 @@ def test_without_a_compiler_the_virtual_machine_runs_with_one_warning(compiling,
     with pytest.warns(RuntimeWarning, match="no C compiler found"):
         trajectory = tether_ocp.simulate(SCENARIO)
     assert trajectory.summary()["cache_hit"] is None
-    assert not list(compiling.glob("*.casadi")) + list(compiling.glob("*.so"))
+    assert not list(compiling.glob("build-*/*.casadi")) + list(compiling.glob("build-*/*.so"))
 
 
 def test_state_correction_is_compiled_and_cached_too(compiling):
     scenario = SCENARIO.updated({"propagation": {"state_correction": "mass",
                                                  "output_step_s": 300.0}})
     first, second = tether_ocp.simulate(scenario), tether_ocp.simulate(scenario)
-    assert len(list(compiling.glob("state_correction-*.casadi"))) == 1
+    assert len(list(compiling.glob("build-*/state_correction-*.casadi"))) == 1
     assert first.summary()["cache_hit"] is False and second.summary()["cache_hit"] is True
     assert second.summary()["length_error_max_m"] < 1e-13
     # another initial state: its scales are parameters of the correction, not constants
     other = tether_ocp.simulate(scenario.updated({"libration": {"alpha_deg": 15.0}}))
     assert other.summary()["cache_hit"] is True
-    assert len(list(compiling.glob("state_correction-*.casadi"))) == 1
+    assert len(list(compiling.glob("build-*/state_correction-*.casadi"))) == 1
 
 
 def test_dop853_is_compiled_once_for_every_tolerance(compiling):
@@ -128,7 +128,7 @@ def test_dop853_is_compiled_once_for_every_tolerance(compiling):
     tight = tether_ocp.simulate(SCENARIO.updated({"propagation": {"integrator": "dop853",
                                                                    "rtol": 1e-13}}))
     assert loose.summary()["cache_hit"] is False and tight.summary()["cache_hit"] is True
-    assert len(list(compiling.glob("tether_dop853_event-*.so"))) == 1
+    assert len(list(compiling.glob("build-*/tether_dop853_event-*.so"))) == 1
     assert tight.steps > loose.steps
 
 
@@ -150,7 +150,7 @@ def test_no_compiler_files_left_in_the_working_directory(compiling, tmp_path_fac
     tension_series(model, np.zeros(1), x0[None, :], p)  # a Function saved with its binary
     assert list(work.iterdir()) == []
     assert any((compiling / "scratch").glob("jit_tmp*"))  # where they are instead
-    assert list(compiling.glob("tether_idas-*.so"))  # the oracle's library, in the cache
+    assert list(compiling.glob("build-*/tether_idas-*.so"))  # the oracle's library, in the cache
 
 
 def test_the_integrated_residual_costs_what_the_model_costs():
@@ -199,7 +199,7 @@ def test_compiled_sensitivities_are_the_interpreted_ones(compiling, monkeypatch)
         return integrator.sensitivities(x0, p, dx0, dp)[1], integrator.build_info
 
     fast, info = derivatives()
-    assert info.compiled and list(compiling.glob("tether_idas_variational2-*.so"))
+    assert info.compiled and list(compiling.glob("build-*/tether_idas_variational2-*.so"))
     monkeypatch.setenv("TETHER_OCP_COMPILE", "0")
     slow, _ = derivatives()
     scale = np.max(np.abs(slow), axis=(0, 1))

@@ -28,7 +28,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import sys
+import time
 import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -39,13 +41,15 @@ from tether_ocp.analysis.sensitivity import (DEFAULT_DERIVATIVE_INTEGRATOR, DEFA
 from tether_ocp.correction import CORRECTION_METRICS, CorrectionError
 from tether_ocp.deployment.profile import PROFILE_COLUMNS
 from tether_ocp.deployment.verification import TRAJECTORY_COLUMNS
+from tether_ocp.integrators.cache import CacheError
 from tether_ocp.integrators.integration import IntegrationError
 from tether_ocp.scenario import ScenarioError, load_scenario, parse_override
 from tether_ocp.simulation import SlackTetherError, compare_correction, simulate
 
 EXIT_OK, EXIT_ERROR, EXIT_SLACK, EXIT_VIOLATED, EXIT_INTERRUPTED = 0, 1, 3, 4, 130
+CACHE_ACTIONS = ("info", "prune", "clear")
 OUTPUT_SUFFIXES = (".csv", ".nc")
-_USER_ERRORS = (ScenarioError, SlackTetherError, IntegrationError, CorrectionError)
+_USER_ERRORS = (ScenarioError, SlackTetherError, IntegrationError, CorrectionError, CacheError)
 
 
 def _user_errors() -> tuple[type[Exception], ...]:
@@ -106,6 +110,15 @@ def _parser() -> argparse.ArgumentParser:
                              "baselines over the horizon and report them (--plot implies it)")
     deploy.add_argument("--summary", action="store_true",
                         help="print the summary as one JSON object on stdout")
+    cache = commands.add_parser(
+        "cache", help="the cache of compiled code: its size, or remove old or all entries",
+        description="info: the cache's size, entries and oldest entry; prune: remove what "
+                    "no current key can reach (older package builds, failed writes); "
+                    "clear: remove everything. The cache keeps within "
+                    "TETHER_OCP_CACHE_MAX_MB (default 1000) by itself.")
+    cache.add_argument("action", choices=CACHE_ACTIONS)
+    cache.add_argument("--summary", action="store_true",
+                       help="print what was found or removed as one JSON object on stdout")
     for sub in (run, compare, deploy, *_analysis_parsers(commands)):
         sub.add_argument("--plot", type=Path, help="write the plot (PNG): tension and "
                          "libration for run, tether length and its error for correction, "
@@ -183,6 +196,7 @@ def _positive_int(text: str) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``tether-ocp`` command; returns the exit status."""
     args = _parser().parse_args(argv)
+    _say_what_is_built()
     plot = getattr(args, "plot", None)
     if plot is not None and plot.suffix != ".png":
         return _fail(f"--plot {plot}: must end in .png")
@@ -191,7 +205,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         try:
             return {"run": _run, "correction": _correction, "deploy": _deploy,
                     "sensitivity": _sensitivity, "envelope": _envelope, "sweep": _sweep,
-                    "gallery": _gallery}[args.command](args)
+                    "gallery": _gallery, "cache": _cache}[args.command](args)
         except _user_errors() as err:  # evaluated when an exception is raised
             return _fail(str(err))
 
@@ -201,6 +215,21 @@ def _load(args: argparse.Namespace):
     for text in args.overrides:
         scenario = scenario.updated(parse_override(text))
     return scenario
+
+
+class _Progress(logging.Handler):
+    """The package's log records as progress messages: one line each on stderr."""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        _progress(record.getMessage())
+
+
+def _say_what_is_built() -> None:
+    """The package's own log (what is being compiled, and how long it took) on stderr."""
+    logger = logging.getLogger("tether_ocp")
+    if not any(isinstance(handler, _Progress) for handler in logger.handlers):
+        logger.addHandler(_Progress())
+    logger.setLevel(logging.INFO)
 
 
 def _progress(message: str) -> None:
@@ -261,6 +290,44 @@ def _gallery(args: argparse.Namespace) -> int:
                      only=args.only)
     except KeyError as err:
         return _fail(f"--only: {err.args[0]}")
+    return EXIT_OK
+
+
+def _cache(args: argparse.Namespace) -> int:
+    from tether_ocp.integrators import cache
+
+    if args.action == "clear":
+        size = cache.info().size_bytes
+        cache.clear()
+        print(f"removed {cache.cache_dir()} ({size / 1e6:.1f} MB)", file=sys.stderr)
+        summary = {"removed_bytes": size}
+    elif args.action == "prune":
+        before = cache.info().size_bytes
+        removed = cache.prune()
+        freed = before - cache.info().size_bytes
+        print(f"removed {len(removed)} unreachable entries or folders ({freed / 1e6:.1f} MB) "
+              f"from {cache.cache_dir()}", file=sys.stderr)
+        summary = {"removed": [str(path) for path in removed], "removed_bytes": freed}
+    else:
+        found = cache.info()
+        oldest = ("none" if found.oldest_use is None else time.strftime(
+            "%Y-%m-%d %H:%M UTC", time.gmtime(found.oldest_use)))
+        cap = ("no cap" if found.max_bytes == float("inf")
+               else f"cap {found.max_bytes / 1e6:.0f} MB")
+        print(f"{found.directory}: {found.size_bytes / 1e6:.1f} MB in {found.entries} "
+              f"entries ({cap}); oldest entry last used {oldest}", file=sys.stderr)
+        print(f"this package build: {found.current_build_bytes / 1e6:.1f} MB in "
+              f"{found.current_build_entries} entries; {found.other_builds} other builds"
+              + (" (`tether-ocp cache prune` removes them)" if found.other_builds else ""),
+              file=sys.stderr)
+        summary = {"directory": str(found.directory), "size_bytes": found.size_bytes,
+                   "entries": found.entries, "oldest_use_s": found.oldest_use,
+                   "current_build_bytes": found.current_build_bytes,
+                   "current_build_entries": found.current_build_entries,
+                   "other_builds": found.other_builds,
+                   "max_bytes": None if found.max_bytes == float("inf") else found.max_bytes}
+    if args.summary:
+        print(json.dumps(summary))
     return EXIT_OK
 
 

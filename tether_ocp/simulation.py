@@ -23,7 +23,7 @@ from tether_ocp.environment.ephemeris import Ephemeris
 from tether_ocp.forces import (Drag, Geopotential, PointMassGravity, SolarRadiationPressure,
                                ThirdBodyGravity)
 from tether_ocp.environment.gravity_models import load_gravity_model
-from tether_ocp.integrators.compiled import BuildInfo, all_cached, compiler
+from tether_ocp.integrators.compiled import BuildInfo, all_cached
 from tether_ocp.integrators.integration import (AUTO, GridIntegrator, IntegratorSettings,
                                                 Scaling, Stepper, UnsupportedModelError,
                                                 auto_method, check_supported)
@@ -239,8 +239,6 @@ class Propagator:
         start = time.perf_counter()
         model, settings, prop = self.model, self.settings, self.scenario.propagation
         own = Scaling.at_initial_state(model, self.x0, self.p)
-        if compiler() is not None:
-            self._say("building the compiled integrator (cached after the first run of a model)")
         if prop.state_correction == "off":
             self._grid_integrator = GridIntegrator(model, settings, self.grid, own)
             self.builds.append(self._grid_integrator.build_info)

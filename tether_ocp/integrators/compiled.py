@@ -6,11 +6,11 @@ compiled Function is saved with the binary embedded (``jit_serialize = "embed"``
 key that hashes the symbolic model, the options and the CasADi version (:func:`cached`);
 or a set of Functions becomes a shared library loaded with ``casadi.external``
 (:func:`cached_library`: the oracle SUNDIALS integrators are made around). The next run
-with the same model loads that file instead of compiling.
+with the same model loads that file instead of compiling. Where the files live, and how
+the cache is kept to its size, is :mod:`tether_ocp.integrators.cache`'s.
 
 Environment:
     TETHER_OCP_COMPILE  "0" runs CasADi's virtual machine instead (no compiler needed);
-    TETHER_OCP_CACHE    the cache directory (default ~/.cache/tether_ocp);
     TETHER_OCP_CC       the C compiler (default gcc, else cc).
 When no compiler is found the virtual machine is used, with one warning.
 """
@@ -18,6 +18,7 @@ When no compiler is found the virtual machine is used, with one warning.
 from __future__ import annotations
 
 import hashlib
+import logging
 import os
 import platform
 import shutil
@@ -35,6 +36,8 @@ from functools import lru_cache
 from pathlib import Path
 
 import casadi as ca
+
+from tether_ocp.integrators.cache import build_dir, cache_dir, claim, stored
 
 COMPILER_FLAGS = ("-O2",)
 """What every C compiler takes (the fallback of a compiler that refuses the others)."""
@@ -55,6 +58,7 @@ DERIVATIVE_FLAGS = ("-O1", "-march=native", "-fno-semantic-interposition")
 the tension's gradient): fig07's cold build 37 -> 19 s against -O3 (-O2 takes as long),
 the four sensitivities as fast (0.30-0.31 s both, interleaved runs)."""
 
+_LOG = logging.getLogger("tether_ocp.build")
 _LOCK = threading.Lock()  # jit writes its sources into the working directory
 _warned = False
 _LOADED: OrderedDict[Path, ca.Function] = OrderedDict()
@@ -111,25 +115,6 @@ def compiler() -> str | None:
     return None
 
 
-def cache_dir() -> Path:
-    """Where compiled Functions are kept."""
-    return Path(os.environ.get("TETHER_OCP_CACHE", Path.home() / ".cache" / "tether_ocp"))
-
-
-@contextmanager
-def stored(path: Path) -> Iterator[Path]:
-    """A temporary file beside ``path`` to write, moved onto ``path`` when the block ends
-    (atomic: a concurrent reader sees the whole file or none; removed if the block fails)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    partial = path.with_suffix(f".{os.getpid()}.tmp")
-    try:
-        yield partial
-    except BaseException:
-        partial.unlink(missing_ok=True)
-        raise
-    partial.replace(path)
-
-
 def cached(name: str, key_material: str, build: Callable[[dict], ca.Function],
            flags: tuple[str, ...] = PORTABLE_FLAGS) -> tuple[ca.Function, BuildInfo]:
     """A compiled Function from the cache, or built with ``build(jit_options)`` and stored.
@@ -149,13 +134,13 @@ def cached(name: str, key_material: str, build: Callable[[dict], ca.Function],
     if path in _LOADED:  # the key determines the Function: reuse it (even if the file is gone)
         _LOADED.move_to_end(path)
         return _LOADED[path], BuildInfo(True, True, time.perf_counter() - start)
-    if path.exists():
+    if claim(path):
         try:
             return _load(path), BuildInfo(True, True, time.perf_counter() - start)
-        except RuntimeError:  # a truncated or foreign file: rebuild it
+        except RuntimeError:  # a truncated or foreign file, or evicted meanwhile: rebuild it
             path.unlink(missing_ok=True)
     with stored(path) as partial, tempfile.TemporaryDirectory(
-            prefix="tether_ocp_jit_") as scratch, _inside(scratch):
+            prefix="tether_ocp_jit_") as scratch, _inside(scratch), _announced(name, cc):
         try:
             function = build(_jit_options(cc, flags))
         except RuntimeError:
@@ -204,10 +189,10 @@ def compiled_library(name: str, key_material: str, build: Callable[[], Sequence[
     cc, path = _entry(name, key, flags, ".so")
     if cc is None:
         return None, BuildInfo(False, None, time.perf_counter() - start)
-    hit = path in _LOADED or path.exists()
+    hit = path in _LOADED or claim(path)
     if not hit:
         with stored(path) as partial, tempfile.TemporaryDirectory(
-                prefix="tether_ocp_cc_") as scratch:
+                prefix="tether_ocp_cc_") as scratch, _announced(name, cc):
             generator = ca.CodeGenerator(f"{name}.c")
             for function in build():
                 generator.add(function)
@@ -224,6 +209,16 @@ def compiled_library(name: str, key_material: str, build: Callable[[], Sequence[
     return path, BuildInfo(True, hit, time.perf_counter() - start)
 
 
+@contextmanager
+def _announced(name: str, cc: str) -> Iterator[None]:
+    """Say on the ``tether_ocp`` logger (the command line prints it) that ``name`` is being
+    compiled, and how long it took: a first run's compilations take seconds each."""
+    _LOG.info("compiling %s with %s (cached for the next runs) ...", name, cc)
+    start = time.perf_counter()
+    yield
+    _LOG.info("compiled %s in %.1f s", name, time.perf_counter() - start)
+
+
 def _entry(name: str, key_material: str, flags: tuple[str, ...], suffix: str
            ) -> tuple[str | None, Path]:
     """The compiler (None: the virtual machine) and the cache file of a Function whose
@@ -233,7 +228,7 @@ def _entry(name: str, key_material: str, flags: tuple[str, ...], suffix: str
     digest = hashlib.sha256("\n".join(
         [key_material, ca.__version__, cc or "virtual machine", *flags, host]
     ).encode()).hexdigest()[:20]
-    return cc, cache_dir() / f"{name}-{digest}{suffix}"
+    return cc, build_dir() / f"{name}-{digest}{suffix}"
 
 
 def _jit_options(cc: str, flags: tuple[str, ...]) -> dict:
