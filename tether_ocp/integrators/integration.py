@@ -61,8 +61,9 @@ DEFAULT_RTOL = 3e-13
 """Relative tolerance of IDAS and CVODES when none is named (they agree on fig05 with margin)."""
 ONE_STEP_RTOL = 1e-14
 """Relative tolerance of dop853 and taylor when none is named. 12 h against the package's
-best reference (dop853 at 1e-15 for fig07, taylor at 1e-16 for fig05): dop853 fig07
-tension 1.1e-11, centre of mass 0.67 um; taylor fig05 tension 7.2e-12 (README table)."""
+best reference (dop853 at 1e-15 for fig07, taylor at 1e-16 for fig05), worst of 16 starts a
+few ulps apart on both libm paths: dop853 fig07 tension 1.4e-11, centre of mass 3.9 um;
+taylor fig05 tension 3.8e-11 (README table)."""
 
 
 class IntegrationError(RuntimeError):
@@ -380,10 +381,10 @@ def auto_method(model: TetherModel) -> str:
     alone with a Taylor recurrence for every operation (point mass; a smooth length profile),
     ``"dop853"`` otherwise.
 
-    Measured over 12 h (README, "Choosing an integrator"): on fig05 taylor at 1e-14 has a
-    tension error of 7e-12 in 8 ms where IDAS at 3e-13 has 1.7e-7 in 60 ms; on fig07 dop853
-    at 1e-14 has 1.1e-11 and 0.67 um (centre of mass) in 66 ms where IDAS has 1.2e-9 and
-    4.5 cm in 79 ms. Taylor
+    Measured over 12 h (README, "Choosing an integrator"; medians over 32 ulp-perturbed
+    runs): on fig05 taylor at 1e-14 has a tension error of 1.6e-11 in 4 ms where IDAS at
+    3e-13 has 1.7e-7 in 150 ms; on fig07 dop853 at 1e-14 has 7e-12 and 1.6 um (centre of
+    mass) in 93 ms where IDAS has 1.4e-9 and 5.4 cm in 131 ms. Taylor
     is kept to central gravity because its recurrences cost order^2 per operation: on a
     geopotential the dop853 step is the cheaper one. IDAS and CVODES remain the integrators
     of derivatives through the propagation, named explicitly.
