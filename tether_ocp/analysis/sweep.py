@@ -221,6 +221,8 @@ def run_sweep(scenario: Scenario, *, out: str | os.PathLike | None = None,
     finished = table.resume() if table is not None else {}
     todo = [k for k in range(uncertainty.samples) if k not in finished]
     results = dict(finished)
+    if todo:  # compiled (or loaded) here once, where it says so, for the workers to load
+        Propagator(scenario).build()
     from tqdm import tqdm  # imported by the study, not by every command line run
 
     bar = tqdm(total=uncertainty.samples, initial=len(finished), unit="sample", file=sys.stderr,
