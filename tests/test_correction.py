@@ -56,7 +56,7 @@ def test_correction_satisfies_the_optimality_conditions(metric, layout):
     jac = np.column_stack([grad_length, grad_rate])
     lam, *_ = np.linalg.lstsq(jac, w_ds, rcond=None)
     assert np.linalg.norm(w_ds - jac @ lam) < 1e-7 * np.linalg.norm(w_ds)
-    errors = [abs(float(e)) for e in model.constraint_errors(0.0, x_new, p)]
+    errors = [abs(float(e)) for e in model.invariant_errors(0.0, x_new, p)]
     assert max(errors) < (1e-14 if layout == "relative" else 1e-8)
     assert np.linalg.norm(d) - 10.0 == pytest.approx(0.0, abs=errors[0] + 1e-15)
     assert info.iterations <= 3

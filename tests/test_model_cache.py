@@ -30,7 +30,7 @@ DATA_CHANGES = [  # every key of model_cache.DATA_KEYS, to another valid value
 ]
 
 
-def _fresh(scenario) -> tether_ocp.TetherModel:
+def _fresh(scenario) -> tether_ocp.RigidTether:
     """The scenario's model built from its forces, whatever is cached."""
     saved = dict(model_cache._CORES)
     model_cache._CORES.clear()
@@ -68,7 +68,7 @@ def test_profiles_with_as_many_knots_share_a_key(tmp_path):
     """A [tether] profile's knots are parameters: two files of as many knots (other values,
     other paths, as the deployment's re-simulation writes them) give one key and one model;
     a third with another count another key."""
-    from tether_ocp.deployment.profile import KnotProfile
+    from tether_ocp.dynamics.knots import KnotProfile
 
     def scenario_with(name, lengths):
         t = 100.0 * np.arange(len(lengths))
@@ -105,7 +105,7 @@ def test_a_model_loaded_from_the_cache_is_the_model_built(tmp_path, monkeypatch)
     loaded = tether_ocp.build_model(FIG07)
     assert loaded.core is not built.core
     for name in ("ode", "tension", "to_satellites", "from_relative", "cm_acceleration",
-                 "constraint_errors"):
+                 "invariant_errors"):
         assert getattr(loaded, name).serialize() == getattr(built, name).serialize(), name
     assert [ca_sx.serialize() for ca_sx in loaded.central_equations()] == [
         ca_sx.serialize() for ca_sx in built.central_equations()]
@@ -118,9 +118,9 @@ def test_a_keyed_model_names_its_functions_by_its_key():
     assert keyed.structure_key == _key(FIG07)
     assert keyed.identity(keyed.tension) == f"model {keyed.structure_key}: tension"
     from tether_ocp.forces import PointMassGravity
-    from tether_ocp.length import ConstantLength
+    from tether_ocp.dynamics.length import ConstantLength
 
-    plain = tether_ocp.TetherModel(15.0, 5.0, [PointMassGravity()], [PointMassGravity()],
+    plain = tether_ocp.RigidTether(15.0, 5.0, [PointMassGravity()], [PointMassGravity()],
                                    ConstantLength(10.0))
     assert plain.structure_key is None
     assert plain.identity(plain.tension) == plain.tension.serialize()

@@ -10,8 +10,9 @@ Quick use::
 
 import importlib
 
+from tether_ocp.dynamics.knots import KnotProfile, read_profile
+from tether_ocp.dynamics.rigid import RigidTether
 from tether_ocp.integrators.integration import IntegrationError
-from tether_ocp.model import TetherModel
 from tether_ocp.scenario import Scenario, ScenarioError, load_scenario, scenario_from_dict
 from tether_ocp.simulation import (InaccurateRunWarning, Propagator, SlackTetherError,
                                    build_model, initial_state, prepare, simulate)
@@ -30,7 +31,7 @@ __all__ = [
     "SlackTetherError",
     "SweepResult",
     "TensionSensitivity",
-    "TetherModel",
+    "RigidTether",
     "Trajectory",
     "build_model",
     "initial_state",
@@ -50,7 +51,6 @@ _LAZY = {  # the studies' wings, imported on first use (scipy.optimize alone cos
     "TensionSensitivity": "tether_ocp.analysis.sensitivity",
     "tension_sensitivity": "tether_ocp.analysis.sensitivity",
     "SweepResult": "tether_ocp.analysis.sweep", "run_sweep": "tether_ocp.analysis.sweep",
-    "KnotProfile": "tether_ocp.deployment.profile", "read_profile": "tether_ocp.deployment.profile",
     "DeploymentResult": "tether_ocp.deployment.solve",
     "optimize_deployment": "tether_ocp.deployment.solve",
 }

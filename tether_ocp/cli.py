@@ -39,7 +39,7 @@ from tether_ocp.analysis.envelope import PLANES
 from tether_ocp.analysis.sensitivity import (DEFAULT_DERIVATIVE_INTEGRATOR, DEFAULT_WRT,
                                              DERIVATIVE_INTEGRATORS)
 from tether_ocp.correction import CORRECTION_METRICS, CorrectionError
-from tether_ocp.deployment.profile import PROFILE_COLUMNS
+from tether_ocp.dynamics.knots import PROFILE_COLUMNS
 from tether_ocp.deployment.verification import TRAJECTORY_COLUMNS
 from tether_ocp.integrators.cache import CacheError
 from tether_ocp.integrators.integration import IntegrationError

@@ -27,7 +27,7 @@ import numpy as np
 
 from tether_ocp.integrators.compiled import cached
 from tether_ocp.integrators.integration import Scaling
-from tether_ocp.model import TetherModel
+from tether_ocp.dynamics.rigid import RigidTether
 
 CORRECTION_METRICS = ("paper", "mass")
 NEWTON_STEPS = 5
@@ -67,7 +67,7 @@ class StateCorrection:
     scaling : gives the tether's length and rate scales for the relative residuals.
     """
 
-    def __init__(self, model: TetherModel, metric: str, scaling: Scaling):
+    def __init__(self, model: RigidTether, metric: str, scaling: Scaling):
         if metric not in CORRECTION_METRICS:
             raise ValueError(f"unknown correction metric {metric!r}; valid: "
                              + ", ".join(CORRECTION_METRICS))

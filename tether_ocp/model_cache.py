@@ -2,7 +2,7 @@
 
 Building fig07's model (the forces' expressions, the environment's series, the tether's
 constraint differentiated twice) takes 0.125 s, a quarter of a warm command-line run; its
-:attr:`~tether_ocp.model.TetherModel.core` is saved in the cache directory and a warm
+:attr:`~tether_ocp.dynamics.rigid.RigidTether.core` is saved in the cache directory and a warm
 ``build_model`` (the forces' data, the core loaded, the model derived from it) takes 0.04 s.
 
 The key is what the model's expressions depend on and nothing more: the scenario without
@@ -25,7 +25,7 @@ import casadi as ca
 
 from tether_ocp.integrators.cache import build_dir, claim, package_build, stored
 from tether_ocp.integrators.compiled import compiler
-from tether_ocp.model import TetherModel
+from tether_ocp.dynamics.rigid import RigidTether
 
 DATA_KEYS = {
     "satellites": ("m1_kg", "m2_kg", "area1_m2", "area2_m2", "cd1", "cd2", "cr1", "cr2"),
@@ -56,7 +56,7 @@ def structure_key(raw: dict, parameter_names: Sequence[str]) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:20]
 
 
-def cached_model(key: str, make: Callable[[ca.Function | None], TetherModel]) -> TetherModel:
+def cached_model(key: str, make: Callable[[ca.Function | None], RigidTether]) -> RigidTether:
     """The model ``make(core)`` derives from the core under ``key`` (from this process or
     the cache directory); without one, ``make(None)`` builds it and its core is kept."""
     core = _CORES.get(key)

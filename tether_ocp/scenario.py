@@ -27,13 +27,13 @@ from tether_ocp.environment.atmosphere import ATMOSPHERE_MODELS
 from tether_ocp.environment.ephemeris import coverage_utc
 from tether_ocp.environment.timescales import SECONDS_PER_DAY, utc_table_range
 from tether_ocp.correction import CORRECTION_METRICS
-from tether_ocp.deployment.profile import KnotProfile, ProfileError, read_profile
+from tether_ocp.dynamics.knots import KnotProfile, ProfileError, read_profile
 from tether_ocp.forces.drag import DEFAULT_AREA_M2, DEFAULT_CD
 from tether_ocp.forces.srp import DEFAULT_CR
 from tether_ocp.environment.gravity_models import GRAVITY_MODELS, load_gravity_model
 from tether_ocp.integrators.integration import AUTO, INTEGRATORS, default_rtol, rtol_floor
 from tether_ocp.integrators.integration import CVODES_METHODS as VALID_CVODES_METHODS
-from tether_ocp.model import LAYOUTS as VALID_LAYOUTS
+from tether_ocp.dynamics.rigid import LAYOUTS as VALID_LAYOUTS
 
 VALID_INTEGRATORS = (AUTO, *INTEGRATORS)
 VALID_GRAVITY = ("point-mass", *GRAVITY_MODELS)

@@ -27,9 +27,9 @@ from tether_ocp.integrators.compiled import BuildInfo, all_cached
 from tether_ocp.integrators.integration import (AUTO, GridIntegrator, IntegratorSettings,
                                                 Scaling, Stepper, UnsupportedModelError,
                                                 auto_method, check_supported)
-from tether_ocp.length import ConstantLength, LengthProfile
-from tether_ocp.libration import tether_vector
-from tether_ocp.model import TetherModel, declarations
+from tether_ocp.dynamics.length import ConstantLength, LengthProfile
+from tether_ocp.dynamics.base import declarations
+from tether_ocp.dynamics.rigid import RigidTether
 from tether_ocp.model_cache import cached_model, structure_key
 from tether_ocp.orbit import elements_to_state
 from tether_ocp.scenario import VALID_ON_SLACK, Scenario, ScenarioError
@@ -49,7 +49,7 @@ class InaccurateRunWarning(UserWarning):
     """The integration kept the tether length too loosely for its numbers to be trusted."""
 
 
-def build_model(scenario: Scenario, length: LengthProfile | None = None) -> TetherModel:
+def build_model(scenario: Scenario, length: LengthProfile | None = None) -> RigidTether:
     """The symbolic model a scenario describes (forces, length profile, layout).
 
     Forces that need the Sun (third body, radiation pressure, Harris-Priester drag)
@@ -94,8 +94,8 @@ def build_model(scenario: Scenario, length: LengthProfile | None = None) -> Teth
     profile = length or scenario.tether.profile or ConstantLength(scenario.tether.length_m)
     environment = [part for part in (orientation, ephemeris) if part is not None]
 
-    def make(core: ca.Function | None) -> TetherModel:
-        return TetherModel(sats.m1_kg, sats.m2_kg, forces1=forces1, forces2=forces2,
+    def make(core: ca.Function | None) -> RigidTether:
+        return RigidTether(sats.m1_kg, sats.m2_kg, forces1=forces1, forces2=forces2,
                            length=profile, layout=scenario.propagation.layout,
                            environment=environment, core=core)
 
@@ -106,7 +106,7 @@ def build_model(scenario: Scenario, length: LengthProfile | None = None) -> Teth
     return cached_model(structure_key(scenario.raw, names), make)
 
 
-def initial_state(scenario: Scenario, model: TetherModel, p, libration=None):
+def initial_state(scenario: Scenario, model: RigidTether, p, libration=None):
     """State x0 (12,) in the model's layout from the orbit elements and libration.
 
     The centre of mass takes the osculating elements (with the model's GM); the
@@ -134,17 +134,12 @@ def initial_state(scenario: Scenario, model: TetherModel, p, libration=None):
         orbit.semi_major_axis_m, orbit.eccentricity, orbit.inclination_rad, orbit.raan_rad,
         orbit.arg_perigee_rad, orbit.true_anomaly_rad, gm,
     )
-    length, length_rate = model.length(0.0, p)
-
-    def state(a_cm):
-        d, d_dot = tether_vector(r_cm, v_cm, a_cm, length, length_rate, *libration)
-        return model.from_relative(ca.vertcat(r_cm, v_cm, d, d_dot), p)
-
-    x0 = state(model.cm_acceleration(0.0, state(ca.DM.zeros(3)), p))
+    first = model.initial_state(r_cm, v_cm, ca.DM.zeros(3), libration, p)
+    x0 = model.initial_state(r_cm, v_cm, model.cm_acceleration(0.0, first, p), libration, p)
     return np.asarray(x0, dtype=float).ravel() if isinstance(x0, ca.DM) else x0
 
 
-def integrator_settings(scenario: Scenario, model: TetherModel) -> IntegratorSettings:
+def integrator_settings(scenario: Scenario, model: RigidTether) -> IntegratorSettings:
     """The integrator and tolerance the scenario runs with on its model: ``"auto"``
     resolved by :func:`~tether_ocp.integrators.integration.auto_method`."""
     prop = scenario.propagation
@@ -152,14 +147,14 @@ def integrator_settings(scenario: Scenario, model: TetherModel) -> IntegratorSet
     return IntegratorSettings(method, prop.rtol, prop.cvodes_method)
 
 
-def prepare(scenario: Scenario) -> tuple[TetherModel, np.ndarray, np.ndarray]:
+def prepare(scenario: Scenario) -> tuple[RigidTether, np.ndarray, np.ndarray]:
     """The scenario's model, its nominal parameter vector p and the initial state x0 (12,)."""
     model = build_model(scenario)
     p = model.params.values()
     return model, p, initial_state(scenario, model, p)
 
 
-def require_taut(scenario: Scenario, model: TetherModel, x0: np.ndarray, p: np.ndarray) -> float:
+def require_taut(scenario: Scenario, model: RigidTether, x0: np.ndarray, p: np.ndarray) -> float:
     """The initial tension (N); SlackTetherError if the tether is slack there (<= 0)."""
     tension0 = float(model.tension(0.0, x0, p))
     if not tension0 > 0:
@@ -386,7 +381,7 @@ def _propagate_with_correction(model, steppers, correction, x0, p, grid, every):
         stretch = steppers[n].outputs(rows[-1], p, grid[k], grid[k + n] - grid[k])
         steps += int(steppers[n].stats["nsteps"])
         k += n
-        length_error, rate_error = model.constraint_errors(grid[k], stretch[-1], p)
+        length_error, rate_error = model.invariant_errors(grid[k], stretch[-1], p)
         corrected, info = correction(stretch[-1], grid[k], p)
         cm_shift = np.linalg.norm(np.asarray(model.to_relative(info.dx, p)).ravel()[0:3])
         energy_change = (0.0 if model.energy_change is None
@@ -405,7 +400,7 @@ def output_grid(duration_s: float, step_s: float) -> np.ndarray:
     return step_s * np.arange(count + 1)
 
 
-def first_slack(model: TetherModel, stepper: Stepper, grid: np.ndarray, states: np.ndarray,
+def first_slack(model: RigidTether, stepper: Stepper, grid: np.ndarray, states: np.ndarray,
                 p: np.ndarray, tension: np.ndarray) -> tuple[float, np.ndarray, int] | None:
     """(t, state, k): the first instant the tension goes from > 0 to <= 0, located between
     outputs k and k + 1 on restarted integrations (see the module docstring), or None."""

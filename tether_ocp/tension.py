@@ -25,7 +25,7 @@ import numpy as np
 from tether_ocp.integrators.compiled import BuildInfo, cached, per_model
 
 if TYPE_CHECKING:
-    from tether_ocp.model import TetherModel
+    from tether_ocp.dynamics.rigid import RigidTether
 
 MINIMUM_TIME_TOL_S = 1e-4
 """Accuracy (s) of the time of the minimum; the tension is quadratic there, so its value
@@ -59,14 +59,14 @@ class TensionMinimum:
     start: int
 
 
-def tension_series(model: "TetherModel", t_s: np.ndarray, states: np.ndarray,
+def tension_series(model: "RigidTether", t_s: np.ndarray, states: np.ndarray,
                    p: np.ndarray) -> np.ndarray:
     """The tension (n,), N, of the states (n, 12) at times t_s (s)."""
     t_row = np.asarray(t_s, dtype=float).reshape(1, -1)  # inputs side by side: no map made
     return np.asarray(compiled_tension(model)[0](t_row, states.T, p)).ravel()
 
 
-def compiled_tension(model: "TetherModel") -> tuple[ca.Function, BuildInfo]:
+def compiled_tension(model: "RigidTether") -> tuple[ca.Function, BuildInfo]:
     """``model.tension`` compiled and cached like the integrators, once per model object, and
     how it came to be: a sweep evaluates it at every output of every sample (fig07, 4321
     outputs: 0.09 s in the virtual machine, as long as the integration)."""
@@ -76,7 +76,7 @@ def compiled_tension(model: "TetherModel") -> tuple[ca.Function, BuildInfo]:
             "tension", inputs, [model.tension_expr], *names, jit)))
 
 
-def minimum_tension(model: "TetherModel", p: np.ndarray, t_s: np.ndarray, states: np.ndarray,
+def minimum_tension(model: "RigidTether", p: np.ndarray, t_s: np.ndarray, states: np.ndarray,
                     advance: Advance, tension: np.ndarray | None = None) -> TensionMinimum:
     """The minimum of the continuous tension over [t_s[0], t_s[-1]].
 

@@ -14,7 +14,7 @@ from tether_ocp.tables import write_csv, write_netcdf
 from tether_ocp.tension import Advance, TensionMinimum, minimum_tension, tension_series
 
 if TYPE_CHECKING:
-    from tether_ocp.model import TetherModel
+    from tether_ocp.dynamics.rigid import RigidTether
     from tether_ocp.scenario import Scenario
 
 COLUMNS = (
@@ -93,7 +93,7 @@ class Trajectory:
     r_cm_m: np.ndarray | None = None
 
     @classmethod
-    def from_states(cls, model: "TetherModel", p: np.ndarray, t_s: np.ndarray,
+    def from_states(cls, model: "RigidTether", p: np.ndarray, t_s: np.ndarray,
                     states: np.ndarray, *, scenario: "Scenario", advance: Advance,
                     slack_t_s: float | None,
                     stopped_at_slack: bool, steps: int, wall_s: float,
@@ -116,7 +116,7 @@ class Trajectory:
                    else np.asarray(tension_N, dtype=float))
         length = np.asarray(model.length(ts, p)[0]).ravel()
         length_error, rate_error = (np.asarray(e).ravel()
-                                    for e in model.constraint_errors(ts, xs, p))
+                                    for e in model.invariant_errors(ts, xs, p))
         alpha, beta = libration_angles(r_cm, v_cm, d)
         par = dict(zip(model.params.names, p))
         m1, m2 = par["m1_kg"], par["m2_kg"]

@@ -41,7 +41,7 @@ from tether_ocp.integrators.compiled import DERIVATIVE_FLAGS, all_cached, cached
 from tether_ocp.integrators.integration import (GridIntegrator, IntegratorSettings, Scaling,
                                                 Stepper)
 from tether_ocp.integrators.oracle import physical_indices
-from tether_ocp.model import TetherModel
+from tether_ocp.dynamics.rigid import RigidTether
 from tether_ocp.scenario import Scenario
 from tether_ocp.simulation import (build_model, first_slack, integrator_settings, output_grid,
                                    require_taut)
@@ -92,7 +92,7 @@ class SensitivityPropagator:
 
     def __init__(self, scenario: Scenario, directions: int, *,
                  integrator: str = DEFAULT_DERIVATIVE_INTEGRATOR,
-                 model: TetherModel | None = None):
+                 model: RigidTether | None = None):
         if integrator not in DERIVATIVE_INTEGRATORS:
             raise ValueError(f"derivative integrator {integrator!r}: must be one of "
                              + ", ".join(DERIVATIVE_INTEGRATORS))
@@ -174,7 +174,7 @@ class SensitivityPropagator:
         return minimum.t_s
 
 
-def _tension_gradient(model: TetherModel, directions: int) -> ca.Function:
+def _tension_gradient(model: RigidTether, directions: int) -> ca.Function:
     """(t, x, p, dx (12, k), dq (m, k)) -> (T, dT (1, k) = dT/dx dx + dT/dq dq, dT/dt along
     the dynamics), q the m physical parameters (a study varies no environment data),
     compiled and cached like the integrators (fig07: 0.5 s a propagation in the virtual

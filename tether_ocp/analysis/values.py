@@ -17,7 +17,7 @@ from collections.abc import Mapping, Sequence
 import casadi as ca
 import numpy as np
 
-from tether_ocp.model import TetherModel
+from tether_ocp.dynamics.rigid import RigidTether
 from tether_ocp.parameters import Parameter, ParameterSet
 from tether_ocp.scenario import Scenario, ScenarioError
 from tether_ocp.simulation import initial_state
@@ -49,7 +49,7 @@ class StudyValues:
     model : the scenario's model (its declared parameters are the rest).
     """
 
-    def __init__(self, scenario: Scenario, model: TetherModel):
+    def __init__(self, scenario: Scenario, model: RigidTether):
         self.scenario, self.model = scenario, model
         libration = [Parameter(name, value, *_DESCRIPTIONS[name])
                      for name, value in nominal_libration(scenario).items()]

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tether_ocp.deployment.problem import DeploymentProblem
-from tether_ocp.deployment.profile import KnotProfile
+from tether_ocp.dynamics.knots import KnotProfile
 from tether_ocp.deployment.verification import ProfileRun, propagate_profile
 from tether_ocp.simulation import SlackTetherError
 

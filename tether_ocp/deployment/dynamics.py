@@ -1,9 +1,9 @@
 """The propagation model with the tether length as a control: what the NLP integrates.
 
 The optimiser decides L(t) through its jerk, so L, L' and L'' are NLP variables, not a
-fixed profile. :class:`NodeLength` is a :class:`tether_ocp.length.LengthProfile` whose
+fixed profile. :class:`NodeLength` is a :class:`tether_ocp.dynamics.length.LengthProfile` whose
 value, rate and acceleration at a node time are parameters; the scenario's own
-:class:`tether_ocp.model.TetherModel` (every force, the relative layout) is built on it,
+:class:`tether_ocp.dynamics.rigid.RigidTether` (every force, the relative layout) is built on it,
 and the node time is then set to t. The result is the same DAE and the same eq 19
 tension that propagation uses, as functions of (t, x, q) with q = (L, L', L''):
 nothing of the dynamics is written again here.
@@ -56,7 +56,7 @@ class DeploymentDynamics:
         tension (N, eq 19) and (alpha, beta, alpha_dot, beta_dot) in rad and rad/s
         (:func:`tether_ocp.libration.libration_state`), for t in s, x the 12 states
         (r_cm, v_cm, d, d') in SI units and q (3,) in m, m/s, m/s^2.
-    model : the TetherModel built on :class:`NodeLength`.
+    model : the RigidTether built on :class:`NodeLength`.
     mean_motion_rad_s : the orbit's mean motion at the initial state.
     """
 

@@ -21,7 +21,7 @@ import numpy as np
 
 from tether_ocp.deployment.baselines import constant_deceleration, rupp_law
 from tether_ocp.deployment.problem import DeploymentProblem
-from tether_ocp.deployment.profile import KnotProfile
+from tether_ocp.dynamics.knots import KnotProfile
 from tether_ocp.deployment.transcription import CollocationNLP, Guess
 
 

@@ -23,7 +23,7 @@ import numpy as np
 
 from tether_ocp.deployment.guess import built_in_starts, initial_guess
 from tether_ocp.deployment.problem import DeploymentProblem
-from tether_ocp.deployment.profile import KnotProfile
+from tether_ocp.dynamics.knots import KnotProfile
 from tether_ocp.deployment.transcription import CollocationNLP, Solution, Transcription
 from tether_ocp.deployment.verification import Verification, verify
 from tether_ocp.scenario import Scenario

@@ -42,7 +42,7 @@ import casadi as ca
 import numpy as np
 
 from tether_ocp.deployment.problem import DeploymentProblem
-from tether_ocp.deployment.profile import KnotProfile
+from tether_ocp.dynamics.knots import KnotProfile
 
 LENGTH_FLOOR = 1e-3
 """0 < L is imposed as L >= LENGTH_FLOOR * L0."""

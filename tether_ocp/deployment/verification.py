@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from tether_ocp.deployment.problem import DeploymentProblem
-from tether_ocp.deployment.profile import KnotProfile
+from tether_ocp.dynamics.knots import KnotProfile
 from tether_ocp.scenario import scenario_from_dict
 from tether_ocp.simulation import simulate
 from tether_ocp.tables import write_csv

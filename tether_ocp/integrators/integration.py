@@ -43,7 +43,7 @@ import numpy as np
 from tether_ocp.integrators.buffered import BufferedFunction
 from tether_ocp.integrators.compiled import (HOST_FLAGS, PORTABLE_FLAGS, BuildInfo, cached,
                                              compiled_library, per_model)
-from tether_ocp.model import TetherModel
+from tether_ocp.dynamics.base import Scaling, TetherDynamics
 from tether_ocp.integrators import runge_kutta, stepping
 from tether_ocp.integrators import taylor as taylor_module
 from tether_ocp.integrators.oracle import oracle, physical_indices, variational_oracle
@@ -101,58 +101,6 @@ class IntegratorSettings:
             raise ValueError(f"rtol = {self.rtol} must be in (0, 1)")
 
 
-@dataclass(frozen=True)
-class Scaling:
-    """Scales that make the integrated variables O(1).
-
-    states : (12,) scale of each state, in its SI unit.
-    tension_N : scale of the tension (its initial value), N.
-    constraint : scale of the acceleration-level constraint residual, m^2/s^2
-        (its sensitivity to T times ``tension_N``).
-    tether_m, tether_rate_m_s : scales of the tether vector and of its rate.
-    taylor_states : (12,) the scales taylor integrates with: ``states`` with the tether
-        rate in units of L n (n the orbit rate; heyoka's units), see :meth:`for_method`.
-    """
-
-    states: np.ndarray
-    tension_N: float
-    constraint: float
-    tether_m: float
-    tether_rate_m_s: float
-    taylor_states: np.ndarray
-
-    @classmethod
-    def at_initial_state(cls, model: TetherModel, x0: np.ndarray, p: np.ndarray) -> "Scaling":
-        y0 = np.asarray(model.to_relative(x0, p)).ravel()
-        r_cm, v_cm, d, d_dot = y0[0:3], y0[3:6], y0[6:9], y0[9:12]
-        length = np.linalg.norm(d)
-        orbit_rate = np.linalg.norm(np.cross(r_cm, v_cm)) / np.dot(r_cm, r_cm)
-        rate = length * max(orbit_rate, np.linalg.norm(d_dot) / length)
-        if model.layout == "relative":
-            blocks = (np.linalg.norm(r_cm), np.linalg.norm(v_cm), length, rate)
-            taylor_blocks = (*blocks[:3], length * orbit_rate)
-        else:
-            x = np.asarray(x0, dtype=float).ravel()
-            blocks = taylor_blocks = tuple(np.linalg.norm(x[i:i + 3]) for i in (0, 3, 6, 9))
-        tension = abs(float(model.tension(0.0, x0, p)))
-        slope = abs(float(model.constraint_slope(0.0, x0, p)))
-        return cls(np.repeat(blocks, 3), tension, slope * tension, length, rate,
-                   np.repeat(taylor_blocks, 3))
-
-    def for_method(self, method: str) -> np.ndarray:
-        """The state scales ``method`` integrates with (12,).
-
-        taylor's step rule (Jorba & Zou) takes rho from (A / |y_[j]|_inf)^(1/j) with
-        A = max(|y|_inf, 1): relative to the largest component, or absolute below 1. With
-        every block scaled to size 1 the floor decides, and the steps of a tumbling tether
-        came out 1.7 % longer than heyoka's at equal order (fig05 order 16: 741 steps and a
-        tension error of 1.4e-10 against heyoka's 753 and 7.8e-11). In heyoka's units the
-        tether rate is |d'| / (L n) ~ 4.5 there, A is relative to the fast component, and
-        the steps are heyoka's. The other methods control errors per component, with
-        every component of size 1."""
-        return self.taylor_states if method == "taylor" else self.states
-
-
 class GridIntegrator:
     """Integrates the model from t = 0 over a fixed output grid.
 
@@ -165,7 +113,7 @@ class GridIntegrator:
         integrator is called through :meth:`sensitivities`.
     """
 
-    def __init__(self, model: TetherModel, settings: IntegratorSettings,
+    def __init__(self, model: TetherDynamics, settings: IntegratorSettings,
                  grid: np.ndarray, scaling: Scaling, directions: int = 0):
         self.grid = np.asarray(grid, dtype=float)
         self._integrator, self.build_info = _build(model, settings, list(self.grid[1:]),
@@ -188,7 +136,7 @@ class GridIntegrator:
         return twin
 
     def __call__(self, x0: np.ndarray, p: np.ndarray) -> np.ndarray:
-        """States (len(grid), 12) in SI units; raises IntegrationError on failure."""
+        """States (len(grid), n) in SI units; raises IntegrationError on failure."""
         x0 = np.asarray(x0, dtype=float).ravel()
         if isinstance(self._integrator, OneStepIntegrator):
             states = _numeric(_advance_one_step, self._integrator, self._scaling, self._settings,
@@ -203,8 +151,8 @@ class GridIntegrator:
 
     def sensitivities(self, x0: np.ndarray, p: np.ndarray, dx0: np.ndarray,
                       dp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """States (len(grid), 12) and their derivatives (len(grid), 12, k) along the k
-        directions whose seeds are the columns of dx0 (12, k) and dp (len(p), k), in SI
+        """States (len(grid), n) and their derivatives (len(grid), n, k) along the k
+        directions whose seeds are the columns of dx0 (n, k) and dp (len(p), k), in SI
         units per unit of each direction."""
         x0 = np.asarray(x0, dtype=float).ravel()
         states, derivatives = _sensitivities(
@@ -213,7 +161,8 @@ class GridIntegrator:
             x0, p, dx0, dp, self._scaling)
         self.stats = self._integrator.stats()
         return (np.vstack([x0, states]),
-                np.concatenate([np.asarray(dx0, dtype=float).reshape(1, 12, -1), derivatives]))
+                np.concatenate([np.asarray(dx0, dtype=float).reshape(1, x0.size, -1),
+                                derivatives]))
 
 
 class Stepper:
@@ -226,7 +175,7 @@ class Stepper:
     sensitivities instead (see :meth:`sensitivities`).
     """
 
-    def __init__(self, model: TetherModel, settings: IntegratorSettings, scaling: Scaling,
+    def __init__(self, model: TetherDynamics, settings: IntegratorSettings, scaling: Scaling,
                  outputs: int = 1, directions: int = 0):
         self._outputs = outputs
         self._grid = [j / outputs for j in range(1, outputs + 1)]
@@ -246,11 +195,11 @@ class Stepper:
         return self._integrator.stats()
 
     def __call__(self, x0: np.ndarray, p: np.ndarray, t0: float, h: float) -> np.ndarray:
-        """State (12,) at t0 + h (s)."""
+        """State (n,) at t0 + h (s)."""
         return self.outputs(x0, p, t0, h)[-1]
 
     def outputs(self, x0: np.ndarray, p: np.ndarray, t0: float, h: float) -> np.ndarray:
-        """States (K, 12) at t0 + h j/K, j = 1..K."""
+        """States (K, n) at t0 + h j/K, j = 1..K."""
         x0 = np.asarray(x0, dtype=float).ravel()
         if h == 0.0:
             return x0[None, :]
@@ -277,11 +226,11 @@ class Stepper:
 
     def sensitivities(self, x0: np.ndarray, p: np.ndarray, t0: float, h: float,
                       dx0: np.ndarray, dp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The state (12,) at t0 + h (s) and its derivatives (12, k) along the directions
-        with seeds dx0 (12, k), dp (len(p), k) (see :meth:`GridIntegrator.sensitivities`)."""
+        """The state (n,) at t0 + h (s) and its derivatives (n, k) along the directions
+        with seeds dx0 (n, k), dp (len(p), k) (see :meth:`GridIntegrator.sensitivities`)."""
         x0 = np.asarray(x0, dtype=float).ravel()
         if h == 0.0:
-            return x0, np.asarray(dx0, dtype=float).reshape(12, -1)
+            return x0, np.asarray(dx0, dtype=float).reshape(x0.size, -1)
         states, derivatives = _sensitivities(
             lambda seeds: _advance(self._integrator, self._model, self._scaling,
                                    self._settings, ca.DM(x0), ca.DM(p), (t0, h), seeds),
@@ -289,7 +238,7 @@ class Stepper:
         return states[-1], derivatives[-1]
 
 
-def _build(model: TetherModel, settings: IntegratorSettings, grid: list[float],
+def _build(model: TetherDynamics, settings: IntegratorSettings, grid: list[float],
            directions: int = 0, derivatives: bool = False
            ) -> tuple[ca.Function | OneStepIntegrator, BuildInfo]:
     """The integrator of ``settings`` on the scaled variables, outputs at the normalised
@@ -305,12 +254,13 @@ def _build(model: TetherModel, settings: IntegratorSettings, grid: list[float],
                              "sensitivities; use integrator 'idas' or 'cvodes' for derivatives")
         # The scales are parameters, not constants: one compiled model serves every
         # initial state (Monte Carlo, sensitivities) without a rebuild.
-        return _build_one_step(model, settings, ca.SX.sym("scales", 14), ca.SX.sym("y", 12))
+        n = model.x.numel()
+        return _build_one_step(model, settings, ca.SX.sym("scales", n + 2), ca.SX.sym("y", n))
     dae, info = (variational_oracle(model, settings.method, directions) if directions
                  else oracle(model, settings.method, derivatives))
     opts = {"reltol": settings.rtol, "abstol": settings.rtol,
             "max_num_steps": settings.max_num_steps}
-    if settings.method == "idas":
+    if settings.method == "idas" and model.z.numel():
         opts.update({"suppress_algebraic": True, "calc_ic": True})
     else:
         opts.update({"linear_multistep_method": settings.cvodes_method,
@@ -322,12 +272,12 @@ def _build(model: TetherModel, settings: IntegratorSettings, grid: list[float],
                                opts)
     if not derivatives:  # numerical only: on NumPy arrays
         integrator = BufferedFunction(integrator, ["x0", "p"] + (
-            ["z0"] if settings.method == "idas" else []), ["xf"])
+            ["z0"] if settings.method == "idas" and model.z.numel() else []), ["xf"])
     return integrator, BuildInfo(info.compiled, info.cache_hit,
                                  info.build_s + time.perf_counter() - start)
 
 
-def _build_one_step(model: TetherModel, settings: IntegratorSettings, scales: ca.SX,
+def _build_one_step(model: TetherDynamics, settings: IntegratorSettings, scales: ca.SX,
                     y: ca.SX) -> tuple[OneStepIntegrator, BuildInfo]:
     """The compiled step loop of dop853 or taylor on the scaled ODE. rtol and the grid are
     its inputs, so one build serves every output grid and (dop853) every tolerance, (taylor)
@@ -376,7 +326,7 @@ def rtol_floor(method: str) -> float:
     return 1e-18 if method in (*ONE_STEP, AUTO) else 1e-16
 
 
-def auto_method(model: TetherModel) -> str:
+def auto_method(model: TetherDynamics) -> str:
     """The integrator ``"auto"`` stands for on ``model``: ``"taylor"`` for central gravity
     alone with a Taylor recurrence for every operation (point mass; a smooth length profile),
     ``"dop853"`` otherwise.
@@ -421,27 +371,28 @@ def _sensitivity_options(settings: IntegratorSettings, directions: int) -> dict:
 
 def _sensitivities(run, x0: np.ndarray, p, dx0, dp, scaling: Scaling
                    ) -> tuple[np.ndarray, np.ndarray]:
-    """States (m, 12) and derivatives (m, 12, k) from ``run(seeds)``, which integrates with
-    the seed columns ``seeds`` = (dx0', dp') and returns the SI states (12 (1 + k), m),
-    rows 12 d..12 d + 11 of column j holding output j's state (d = 0) or its derivative
+    """States (m, n) and derivatives (m, n, k) from ``run(seeds)``, which integrates with
+    the seed columns ``seeds`` = (dx0', dp') and returns the SI states (n (1 + k), m),
+    rows n d..n d + n - 1 of column j holding output j's state (d = 0) or its derivative
     along direction d.
 
     Each direction's seed is scaled to size 1 (largest component of the scaled state seed or
     of the parameter seed relative to its value) and the result scaled back.
     """
     p = np.asarray(p, dtype=float).ravel()
-    dx0 = np.asarray(dx0, dtype=float).reshape(12, -1)
+    n = x0.size
+    dx0 = np.asarray(dx0, dtype=float).reshape(n, -1)
     dp = np.asarray(dp, dtype=float).reshape(p.size, -1)
     relative_to = np.where(p != 0.0, np.abs(p), 1.0)[:, None]
     size = np.maximum(np.max(np.abs(dx0) / scaling.states[:, None], axis=0),
                       np.max(np.abs(dp) / relative_to, axis=0))
     factor = 1.0 / np.where(size > 0.0, size, 1.0)
     out = _numeric(run, (ca.DM(dx0 * factor), ca.DM(dp * factor)))
-    blocks = out.reshape(1 + dx0.shape[1], 12, -1)
+    blocks = out.reshape(1 + dx0.shape[1], n, -1)
     return blocks[0].T, np.transpose(blocks[1:], (2, 1, 0)) / factor
 
 
-def check_supported(model: TetherModel, settings: IntegratorSettings) -> None:
+def check_supported(model: TetherDynamics, settings: IntegratorSettings) -> None:
     """Raise UnsupportedModelError (a ValueError saying why) if the integrator cannot
     integrate the model: taylor needs a Taylor recurrence for every operation of the ODE.
     Building a taylor integrator checks the same; this answers before any build."""
@@ -458,15 +409,15 @@ def _one_step_code() -> str:
                                                                     taylor_module))
 
 
-def _scaled_rhs(model: TetherModel, scales: ca.SX, y: ca.SX) -> ca.Function:
-    """rhs(t, y, (p, scales)) = ode(t, s y, p) / s, s = scales[:12]: the ODE on y = x / s."""
+def _scaled_rhs(model: TetherDynamics, scales: ca.SX, y: ca.SX) -> ca.Function:
+    """rhs(t, y, (p, scales)) = ode(t, s y, p) / s, s = scales[:n]: the ODE on y = x / s."""
     t = ca.SX.sym("t")
-    s = scales[:12]
+    s = scales[:y.numel()]
     ode = ca.substitute(model.ode_expr, ca.vertcat(model.t, model.x), ca.vertcat(t, s * y)) / s
     return ca.Function("rhs", [t, y, ca.vertcat(model.params.symbol, scales)], [ode])
 
 
-def _scaled_step_limit(model: TetherModel, scales: ca.SX, y: ca.SX) -> ca.Function | None:
+def _scaled_step_limit(model: TetherDynamics, scales: ca.SX, y: ca.SX) -> ca.Function | None:
     """limit(t, y, (p, scales)), s: :func:`~tether_ocp.integrators.runge_kutta.
     transition_step_limit` of the forces' transitions at (t, x = s y); None if no force has
     one."""
@@ -474,25 +425,25 @@ def _scaled_step_limit(model: TetherModel, scales: ca.SX, y: ca.SX) -> ca.Functi
         return None
     t = ca.SX.sym("t")
     argument, rate = ca.substitute([model.transition_expr, model.transition_rate_expr],
-                                   [model.t, model.x], [t, scales[:12] * y])
+                                   [model.t, model.x], [t, scales[:y.numel()] * y])
     return ca.Function("step_limit", [t, y, ca.vertcat(model.params.symbol, scales)],
                        [transition_step_limit(argument, rate)])
 
 
-def _scaled_kinks(model: TetherModel, scales: ca.SX, y: ca.SX) -> ca.Function | None:
+def _scaled_kinks(model: TetherDynamics, scales: ca.SX, y: ca.SX) -> ca.Function | None:
     """kinks(t, y, (p, scales)): ``model.kinks_expr`` at x = s y; None if it is empty."""
     if model.kinks_expr.numel() == 0:
         return None
     t = ca.SX.sym("t")
     kinks = ca.substitute(model.kinks_expr, ca.vertcat(model.t, model.x),
-                          ca.vertcat(t, scales[:12] * y))
+                          ca.vertcat(t, scales[:y.numel()] * y))
     return ca.Function("kinks", [t, y, ca.vertcat(model.params.symbol, scales)], [kinks])
 
 
 def _advance_one_step(integrator: OneStepIntegrator, scaling: Scaling,
                       settings: IntegratorSettings, x0: np.ndarray, p, t0: float, dt: float,
                       outputs: int, t_end: float) -> np.ndarray:
-    """SI states (outputs + 1, 12) at t0 + j dt, j = 0..outputs (the last at t_end, the
+    """SI states (outputs + 1, n) at t0 + j dt, j = 0..outputs (the last at t_end, the
     first x0 itself)."""
     scales = scaling.for_method(settings.method)
     p_all = np.concatenate((np.asarray(p, dtype=float).ravel(), scales,
@@ -503,7 +454,7 @@ def _advance_one_step(integrator: OneStepIntegrator, scaling: Scaling,
     return states
 
 
-def _advance(integrator: ca.Function | BufferedFunction, model: TetherModel, scaling: Scaling,
+def _advance(integrator: ca.Function | BufferedFunction, model: TetherDynamics, scaling: Scaling,
              settings: IntegratorSettings, x0, p, timing, seeds=None):
     """Run the scaled integrator from the SI state x0 at t0 (DM or MX arguments).
 
@@ -516,7 +467,7 @@ def _advance(integrator: ca.Function | BufferedFunction, model: TetherModel, sca
     unit = _tension_unit(scaling, settings)
     fixed = ca.vertcat(scales, unit, scaling.constraint / settings.rtol, *timing)
     args = {"x0": x0 / scales, "p": ca.vertcat(p, fixed)}
-    if settings.method == "idas":
+    if settings.method == "idas" and model.z.numel():
         args["z0"] = model.tension(timing[0], x0, p) / unit
     if seeds is not None:  # the variational system's state, parameters and tension
         dx0, dp = seeds
@@ -531,7 +482,7 @@ def _advance(integrator: ca.Function | BufferedFunction, model: TetherModel, sca
             args["z0"] = ca.vertcat(args["z0"], ca.DM.zeros(k, 1))
     if isinstance(integrator, BufferedFunction):
         (xf,) = integrator({name: np.asarray(value) for name, value in args.items()})
-        return xf * np.tile(scaling.states, xf.shape[0] // 12)[:, None]
+        return xf * np.tile(scaling.states, xf.shape[0] // scaling.states.size)[:, None]
     xf = integrator(**args)["xf"]
     return xf * ca.repmat(scales, 1, xf.size2())
 

@@ -11,7 +11,7 @@ integrator made around it for another grid or tolerance compiles nothing (4 ms f
   residual's unit as parameters (the last two carry rtol, see
   :func:`tether_ocp.integrators.integration._tension_unit`), and t0, h;
 * the Jacobian of the Newton matrix, from the model's central-gravity twin
-  (:meth:`tether_ocp.model.TetherModel.central_equations`): an approximation that changes
+  (:meth:`tether_ocp.dynamics.rigid.TetherDynamics.central_equations`): an approximation that changes
   only how fast Newton's iteration converges. Measured on fig07 over 12 h at rtol 3e-13
   to 1e-11 against an exact Jacobian: the same number of Newton iterations per step
   (1.25), no convergence failure, tension errors 0.6-1.2x (each path is a different draw
@@ -42,12 +42,12 @@ import casadi as ca
 
 from tether_ocp.integrators.compiled import (DERIVATIVE_FLAGS, PORTABLE_FLAGS, BuildInfo,
                                              cached_library, per_model)
-from tether_ocp.model import TetherModel
+from tether_ocp.dynamics.base import TetherDynamics
 
 _NAMES_IN, _NAMES_OUT = ["t", "x", "z", "p", "u"], ["ode", "alg", "quad", "zero"]
 
 
-def oracle(model: TetherModel, method: str, derivatives: bool = False
+def oracle(model: TetherDynamics, method: str, derivatives: bool = False
            ) -> tuple[ca.Function, BuildInfo]:
     """The DAE Function an integrator of ``method`` ("idas" or "cvodes") is made around:
     (tau, y, zeta, P, u) -> (ode, alg, quad, zero) with P = (p, s, T_unit, residual unit,
@@ -58,7 +58,7 @@ def oracle(model: TetherModel, method: str, derivatives: bool = False
                      lambda: _build(model, method, derivatives))
 
 
-def _build(model: TetherModel, method: str, derivatives: bool
+def _build(model: TetherDynamics, method: str, derivatives: bool
            ) -> tuple[ca.Function, BuildInfo]:
     """The oracle (see :func:`oracle`), compiled or loaded from the cache."""
     name = f"tether_{method}" + ("_fwd" if derivatives else "")
@@ -78,7 +78,7 @@ def _build(model: TetherModel, method: str, derivatives: bool
     return external, info
 
 
-def variational_oracle(model: TetherModel, method: str, directions: int
+def variational_oracle(model: TetherDynamics, method: str, directions: int
                        ) -> tuple[ca.Function, BuildInfo]:
     """The DAE with its ``directions`` = k sensitivity equations (see the module docstring):
     (tau, Y, Z, Pk, u) -> (ode, alg, quad, zero) with Y = (y, s_1..s_k), Z = (zeta,
@@ -90,7 +90,7 @@ def variational_oracle(model: TetherModel, method: str, directions: int
                      lambda: _build_variational(model, method, directions))
 
 
-def _build_variational(model: TetherModel, method: str, directions: int
+def _build_variational(model: TetherDynamics, method: str, directions: int
                        ) -> tuple[ca.Function, BuildInfo]:
     name = f"tether_{method}_variational{directions}"
     dae, central = (_dae(model, method, label, central=flag)
@@ -121,31 +121,35 @@ def _build_variational(model: TetherModel, method: str, directions: int
     return external, info
 
 
-def physical_indices(model: TetherModel) -> list[int]:
+def physical_indices(model: TetherDynamics) -> list[int]:
     """Where the physical parameters (masses, length, GM, areas, coefficients) are in p,
     the parameters a variational oracle's directions may seed."""
     names = model.params.names
     return [names.index(name) for name in model.params.physical_names]
 
 
-def _dae(model: TetherModel, method: str, name: str, central: bool) -> ca.Function:
-    """The scaled DAE (IDAS) or ODE (CVODES) of ``model`` or of its central-gravity twin."""
-    scales = ca.SX.sym("scales", 12)
+def _dae(model: TetherDynamics, method: str, name: str, central: bool) -> ca.Function:
+    """The scaled DAE (IDAS) or ODE (CVODES, and IDAS for a model without algebraic
+    variables) of ``model`` or of its central-gravity twin."""
+    n, algebraic = model.x.numel(), model.z.numel()
+    scales = ca.SX.sym("scales", n)
     tension_unit, residual_unit, t0, h = (ca.SX.sym(name) for name in
                                           ("tension_unit", "residual_unit", "t0", "h"))
-    tau, y, zeta, u = ca.SX.sym("tau"), ca.SX.sym("y", 12), ca.SX.sym("zeta"), ca.SX.sym("u", 0)
+    tau, y, u = ca.SX.sym("tau"), ca.SX.sym("y", n), ca.SX.sym("u", 0)
+    zeta = ca.SX.sym("zeta", algebraic)
     P = ca.vertcat(model.params.symbol, scales, tension_unit, residual_unit, t0, h)
     old = ca.vertcat(model.t, model.x, model.z)
     new = ca.vertcat(t0 + h * tau, scales * y, tension_unit * zeta)
     xdot, alg, ode = model.central_equations() if central else (model.xdot, model.alg,
                                                                  model.ode_expr)
-    if method == "idas":
+    if method == "idas" and algebraic:
         # one substitution for both: the accelerations they share stay shared (two
         # substitutions would copy them, doubling the residual)
         xdot, alg = ca.substitute([xdot, alg], [old], [new])
         outputs, z = [h * xdot / scales, alg / residual_unit], zeta
     else:
-        outputs, z = [h * ca.substitute(ode, old[:13], new[:13]) / scales, ca.SX(0, 1)], ca.SX(0, 1)
+        ode = ca.substitute(ode, old[:1 + n], new[:1 + n])
+        outputs, z = [h * ode / scales, ca.SX(0, 1)], ca.SX(0, 1)
     return ca.Function(name, [tau, y, z, P, u], [*outputs, ca.SX(0, 1), ca.SX(0, 1)],
                        _NAMES_IN, _NAMES_OUT)
 

@@ -7,7 +7,7 @@ so L, L' and L'' are continuous (the tension depends on L''; a jump in it is a j
 tension no spool motor makes). Before the first knot (t = 0) nothing is defined; after the
 last knot L stays at its last value.
 
-:class:`KnotProfile` implements :class:`tether_ocp.length.LengthProfile` as one symbolic
+:class:`KnotProfile` implements :class:`tether_ocp.dynamics.length.LengthProfile` as one symbolic
 CasADi expression of t: the model differentiates it for L' and L'', and IDAS, CVODES, the
 one-step integrators, the state correction and the tension take it like any profile.
 """

@@ -17,16 +17,27 @@ State layouts (12 differential states):
 from __future__ import annotations
 
 from collections.abc import Sequence
-import casadi as ca
+from typing import ClassVar
 
+import casadi as ca
+import numpy as np
+
+from tether_ocp.dynamics.base import (Invariant, Pair, Scaling, all_central, declarations,
+                                      relative_to_satellites, time_derivative)
+from tether_ocp.dynamics.length import LengthProfile
 from tether_ocp.forces.base import Force
-from tether_ocp.forces.point_mass import central_pair, point_mass_acceleration
-from tether_ocp.length import LengthProfile
-from tether_ocp.parameters import Parameter, ParameterSet
+from tether_ocp.libration import tether_vector
+from tether_ocp.parameters import ParameterSet
 
 LAYOUTS = ("relative", "satellites")
 
-class TetherModel:
+LENGTH_DRIFT_LIMIT = 1e-4
+"""Largest drift of the tether length from L(t), as a fraction of L, before a run's tension
+and libration are flagged as unreliable (1 mm on a 10 m tether; the default rtol keeps it
+at 1e-11-1e-8, rtol 1e-3 lets it reach 0.2-0.8 and fakes a slack tether)."""
+
+
+class RigidTether:
     """Symbolic DAE of the pair, built once and shared by every numerical layer.
 
     Parameters
@@ -66,7 +77,15 @@ class TetherModel:
     kinks_expr : the forces' ``kinks`` of (t, x, p) stacked, functions that change sign
         where a force's formula switches (empty when none does).
     constraint_position, constraint_velocity : 1/2 (d.d - L^2) and d.d' - L L'.
+    invariant_errors : (t, x, p) -> (|d| - L, d.d'/L - L'), the constraints' errors.
     """
+
+    name: ClassVar[str] = "rigid"
+    slack_is_terminal: ClassVar[bool] = True
+    invariants = (
+        Invariant("length_error_m", "m", LENGTH_DRIFT_LIMIT, "|d| - L(t)"),
+        Invariant("rate_error_m_s", "m s-1", float("inf"), "d.d'/L - L'"),
+    )
 
     def __init__(
         self,
@@ -89,9 +108,7 @@ class TetherModel:
         self.t = ca.SX.sym("t")
         self.x = ca.SX.sym("x", 12)
         self.z = ca.SX.sym("T")
-        self.central_forces_only = all(
-            getattr(force, "central", False) for force in (*self.forces1, *self.forces2)
-        )
+        self.central_forces_only = all_central((*self.forces1, *self.forces2))
         self.core = self._build_core(length) if core is None else core
         self.structure_key: str | None = None
         self._derive()
@@ -117,6 +134,35 @@ class TetherModel:
         xdot, alg = self._central
         return xdot, alg, _eliminate_tension(xdot, alg, self.z)[2]
 
+    def state_scales(self, x0: np.ndarray, p: np.ndarray) -> Scaling:
+        """Position ~|r|, velocity ~|v|, tether ~L, tether rate ~L max(n, |d'|/L) (n the
+        orbit rate), per block of the layout; the tension its initial value, the algebraic
+        residual its sensitivity to T times that. The Taylor integrator's tether rate is in
+        units of L n (heyoka's units; see ``Scaling.for_method``)."""
+        y0 = np.asarray(self.to_relative(x0, p)).ravel()
+        r_cm, v_cm, d, d_dot = y0[0:3], y0[3:6], y0[6:9], y0[9:12]
+        length = np.linalg.norm(d)
+        orbit_rate = np.linalg.norm(np.cross(r_cm, v_cm)) / np.dot(r_cm, r_cm)
+        rate = length * max(orbit_rate, np.linalg.norm(d_dot) / length)
+        if self.layout == "relative":
+            blocks = (np.linalg.norm(r_cm), np.linalg.norm(v_cm), length, rate)
+            taylor_blocks = (*blocks[:3], length * orbit_rate)
+        else:
+            x = np.asarray(x0, dtype=float).ravel()
+            blocks = taylor_blocks = tuple(np.linalg.norm(x[i:i + 3]) for i in (0, 3, 6, 9))
+        tension = abs(float(self.tension(0.0, x0, p)))
+        slope = abs(float(self.constraint_slope(0.0, x0, p)))
+        return Scaling(np.repeat(blocks, 3), np.repeat(taylor_blocks, 3), tension,
+                           slope * tension, length, rate)
+
+    def initial_state(self, r_cm, v_cm, a_cm, libration, p):
+        """The state of the centre of mass (r_cm, v_cm; a_cm its acceleration, which turns
+        the local frame) with the tether at the libration (alpha, beta, alpha_dot, beta_dot)
+        (rad, rad/s), of length L(0) and relative rate L'(0) (numbers or symbols)."""
+        length, length_rate = self.length(0.0, p)
+        d, d_dot = tether_vector(r_cm, v_cm, a_cm, length, length_rate, *libration)
+        return self.from_relative(ca.vertcat(r_cm, v_cm, d, d_dot), p)
+
     # ----------------------------------------------------------------- helpers
     def _build_core(self, length: LengthProfile) -> ca.Function:
         """:attr:`core` from the forces and the length profile."""
@@ -126,44 +172,37 @@ class TetherModel:
         length_expr = length.length(t, p)
         if self.layout == "relative":
             # the centre of mass and the tether vector are states: no cancellation
-            r_cm, v_cm, d, d_dot = x[0:3], x[3:6], x[6:9], x[9:12]
-            r1, v1, r2, v2 = _relative_to_satellites(x, m2 / m)
+            pair = Pair.from_relative(x[0:3], x[3:6], x[6:9], x[9:12], m1, m2,
+                                      self.forces1, self.forces2)
         else:
-            r1, v1, r2, v2 = x[0:3], x[3:6], x[6:9], x[9:12]
-            r_cm, v_cm = (m1 * r1 + m2 * r2) / m, (m1 * v1 + m2 * v2) / m
-            d, d_dot = r2 - r1, v2 - v1
-        gm1, rest1 = self._split_accelerations(self.forces1, r1, v1, t, p)
-        gm2, rest2 = self._split_accelerations(self.forces2, r2, v2, t, p)
-        bodies = (r_cm, v_cm, d, d_dot, r1, v1, r2, v2, gm1, gm2, m1, m2, length_expr)
-        constraint_position = 0.5 * (ca.dot(d, d) - length_expr**2)
-        xdot, a_cm = self._state_derivative(bodies, rest1, rest2)
+            pair = Pair.from_satellites(x[0:3], x[3:6], x[6:9], x[9:12], m1, m2,
+                                        self.forces1, self.forces2)
+        gm1, rest1, gm2, rest2 = pair.split(t, p)
+        constraint_position = 0.5 * (ca.dot(pair.d, pair.d) - length_expr**2)
+        xdot, a_cm = self._state_derivative(pair, length_expr, gm1, gm2, rest1, rest2)
         zero = ca.SX.zeros(3)
-        central_xdot = self._state_derivative(bodies, zero, zero)[0]
+        central_xdot = self._state_derivative(pair, length_expr, gm1, gm2, zero, zero)[0]
         algebraic = [self._time_derivative(self._time_derivative(constraint_position, rate),
                                            rate) for rate in (xdot, central_xdot)]
-        potentials = [self._potential(self.forces1, r1, t, p),
-                      self._potential(self.forces2, r2, t, p)]
+        potential = pair.potential(t, p)
         energy = ca.SX(0, 1)
-        if all(u is not None for u in potentials) and not ca.depends_on(length_expr, t):
-            energy = (0.5 * m * ca.dot(v_cm, v_cm) + 0.5 * (m1 * m2 / m) * ca.dot(d_dot, d_dot)
-                      + m1 * potentials[0] + m2 * potentials[1])
+        if potential is not None and not ca.depends_on(length_expr, t):
+            energy = (0.5 * m * ca.dot(pair.v_cm, pair.v_cm)
+                      + 0.5 * (m1 * m2 / m) * ca.dot(pair.d_dot, pair.d_dot) + potential)
         slope, tension, ode = _eliminate_tension(xdot, algebraic[0], z)
-        transition = ca.vertcat(ca.SX(0, 1), *(
-            force.transition(r, t, p) for forces, r in ((self.forces1, r1), (self.forces2, r2))
-            for force in forces if hasattr(force, "transition")))
+        transition = pair.transitions(t, p)
         transition_rate = ca.substitute(self._time_derivative(transition, xdot), z, tension)
-        kinks = ca.vertcat(ca.SX(0, 1), *(
-            force.kinks(r, t, p) for forces, r in ((self.forces1, r1), (self.forces2, r2))
-            for force in forces if hasattr(force, "kinks")))
+        kinks = pair.kinks(t, p)
         y = ca.SX.sym("y", 12)  # read as (r_cm, v_cm, d, d')
         from_relative = (y if self.layout == "relative"
-                         else ca.vertcat(*_relative_to_satellites(y, m2 / m)))
+                         else ca.vertcat(*relative_to_satellites(y, m2 / m)))
         return ca.Function(
             "tether_model", [t, x, z, self.params.symbol, y],
             [xdot, algebraic[0], slope, tension, ode, a_cm,
-             constraint_position, length_expr, ca.vertcat(r1, v1, r2, v2),
-             ca.vertcat(r_cm, v_cm, d, d_dot), from_relative, central_xdot, algebraic[1],
-             energy, transition, transition_rate, kinks],
+             constraint_position, length_expr,
+             ca.vertcat(pair.r1, pair.v1, pair.r2, pair.v2),
+             ca.vertcat(pair.r_cm, pair.v_cm, pair.d, pair.d_dot), from_relative, central_xdot,
+             algebraic[1], energy, transition, transition_rate, kinks],
             ["t", "x", "z", "p", "y"],
             ["xdot", "alg", "dalg_dT", "T", "ode", "a_cm", "constraint_position", "L",
              "satellites", "relative", "from_relative", "central_xdot", "central_alg",
@@ -190,12 +229,13 @@ class TetherModel:
             "length", [self.t, self.params.symbol],
             [self.length_expr, length_rate], ["t", "p"], ["L", "Ldot"],
         )
-        self.constraint_errors = ca.Function(
-            "constraint_errors", tp,
+        self.invariant_errors = ca.Function(
+            "invariant_errors", tp,
             [ca.norm_2(relative[6:9]) - self.length_expr,
              self.constraint_velocity / self.length_expr],
-            names, ["length_error", "rate_error"],
+            names, [invariant.name for invariant in self.invariants],
         )
+        self.regime_expr = self.tension_expr  # slack where it falls through 0
         xp, xn = [self.x, self.params.symbol], ["x", "p"]
         self.to_satellites = ca.Function("to_satellites", xp, [satellites], xn, ["s"])
         self.to_relative = ca.Function("to_relative", xp, [relative], xn, ["y"])
@@ -214,75 +254,24 @@ class TetherModel:
                 ["t", "x", "dx", "p"], ["dE"],
             )
 
-    def _state_derivative(self, bodies: tuple, rest1: ca.SX, rest2: ca.SX
+    def _state_derivative(self, pair: Pair, length_expr, gm1, gm2, rest1, rest2
                           ) -> tuple[ca.SX, ca.SX]:
         """(xdot, a_cm): the state derivative (a function of the tension z) and the centre of
         mass's acceleration, for satellite accelerations -GM_k r_k/|r_k|^3 + rest_k."""
-        r_cm, v_cm, d, d_dot, r1, v1, r2, v2, gm1, gm2, m1, m2, length_expr = bodies
-        m = m1 + m2
-        a1 = point_mass_acceleration(gm1, r1) + rest1
-        a2 = point_mass_acceleration(gm2, r2) + rest2
-        if self.layout == "relative" and ca.is_equal(gm1, gm2, 2):
-            # a2 - a1 is ~1e-6 of either; its central part is formed without cancellation
-            central1, tidal = central_pair(gm1, r_cm, d, m2 / m)
-            relative_gravity = tidal + (rest2 - rest1)
-            a_cm = central1 + (m2 / m) * tidal + (m1 * rest1 + m2 * rest2) / m
-        else:
-            relative_gravity = a2 - a1
-            a_cm = (m1 * a1 + m2 * a2) / m
-        pull = self.z * d / length_expr  # tether force on m1, N
-        if self.layout == "relative":
+        m1, m2 = pair.m1, pair.m2
+        relative = self.layout == "relative"
+        a1, a2, relative_gravity, a_cm = pair.accelerations(gm1, gm2, rest1, rest2, relative)
+        pull = self.z * pair.d / length_expr  # tether force on m1, N
+        if relative:
             # The centre-of-mass equation has no T (the tether is internal), and the
             # relative one adds the tension to the small gravity difference only.
-            return ca.vertcat(v_cm, a_cm, d_dot,
+            return ca.vertcat(pair.v_cm, a_cm, pair.d_dot,
                               relative_gravity - pull * (1 / m1 + 1 / m2)), a_cm
-        return ca.vertcat(v1, a1 + pull / m1, v2, a2 - pull / m2), a_cm
+        return ca.vertcat(pair.v1, a1 + pull / m1, pair.v2, a2 - pull / m2), a_cm
 
     def _time_derivative(self, expr: ca.SX, xdot: ca.SX | None = None) -> ca.SX:
         """Total time derivative of expr(t, x) along ``xdot`` (default the DAE's)."""
-        return (ca.jtimes(expr, self.x, self.xdot if xdot is None else xdot)
-                + ca.jacobian(expr, self.t))
-
-    @staticmethod
-    def _split_accelerations(forces, r, v, t, p) -> tuple[ca.SX, ca.SX]:
-        """(GM, rest): the forces' sum is -GM r/|r|^3 + rest (see ``Force.split_central``)."""
-        gm, rest = ca.SX(0), ca.SX.zeros(3)
-        for force in forces:
-            if hasattr(force, "split_central"):
-                gm_k, rest_k = force.split_central(r, v, t, p)
-                gm, rest = gm + gm_k, rest + rest_k
-            else:
-                rest += force.acceleration(r, v, t, p)
-        return gm, rest
-
-    @staticmethod
-    def _potential(forces, r, t, p):
-        total = 0
-        for force in forces:
-            u = force.potential(r, t, p)
-            if u is None:
-                return None
-            total += u
-        return total
-
-
-def declarations(m1_kg: float, m2_kg: float, forces1: Sequence[Force], forces2: Sequence[Force],
-                 length: LengthProfile, environment: Sequence = ()
-                 ) -> tuple[list[Parameter], dict[str, ca.SX]]:
-    """The parameters a :class:`TetherModel` of these parts declares, in its order, and the
-    symbols the environment's expressions hold already (nothing symbolic is built)."""
-    declared = [
-        Parameter("m1_kg", float(m1_kg), "kg", "mass of satellite 1 (below at equilibrium)"),
-        Parameter("m2_kg", float(m2_kg), "kg", "mass of satellite 2 (above at equilibrium)"),
-        *length.parameters,
-    ]
-    for force in (*forces1, *forces2):
-        declared.extend(force.parameters)
-    symbols = {}
-    for part in environment:
-        declared.extend(part.parameters)
-        symbols.update(part.symbols)
-    return declared, symbols
+        return time_derivative(expr, self.t, self.x, self.xdot if xdot is None else xdot)
 
 
 def _eliminate_tension(xdot: ca.SX, alg: ca.SX, z: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
@@ -291,9 +280,3 @@ def _eliminate_tension(xdot: ca.SX, alg: ca.SX, z: ca.SX) -> tuple[ca.SX, ca.SX,
     slope = ca.jacobian(alg, z)
     tension = -ca.substitute(alg, z, 0) / slope
     return slope, tension, ca.substitute(xdot, z, tension)
-
-
-def _relative_to_satellites(y, mu):
-    """(r1, v1, r2, v2) from y = (r_cm, v_cm, d, d'), mu = m2/m."""
-    r_cm, v_cm, d, d_dot = y[0:3], y[3:6], y[6:9], y[9:12]
-    return r_cm - mu * d, v_cm - mu * d_dot, r_cm + (1 - mu) * d, v_cm + (1 - mu) * d_dot
