@@ -32,7 +32,7 @@ sys.path.insert(0, str(HERE))
 import tether_ocp  # noqa: E402
 from run import _ours  # noqa: E402  (the work-precision benchmark's timing of our runs)
 from tether_ocp.analysis.roundoff import errors_over_starts, spread  # noqa: E402
-from tether_ocp.integrators.integration import default_rtol  # noqa: E402
+from tether_ocp.integrators.registry import default_rtol  # noqa: E402
 
 SCENARIOS = HERE.parent / "scenarios"
 CASES = {  # scenario, reference (method, rtol), methods at their defaults

@@ -136,7 +136,9 @@ def test_no_compiler_files_left_in_the_working_directory(compiling, tmp_path_fac
                                                          monkeypatch):
     """A loaded compiled Function keeps a jit_tmp*.c file in the working directory while it
     lives: that must be the cache's scratch directory, not the user's."""
-    from tether_ocp.integrators.integration import GridIntegrator, IntegratorSettings, Scaling
+    from tether_ocp.dynamics.base import Scaling
+    from tether_ocp.integrators.base import IntegratorSettings
+    from tether_ocp.integrators.integration import GridIntegrator
 
     from tether_ocp.tension import tension_series
 
@@ -159,7 +161,9 @@ def test_the_integrated_residual_costs_what_the_model_costs():
     doubled both, and the fig07 build time, before they were substituted together)."""
     import casadi as ca
 
-    from tether_ocp.integrators.integration import GridIntegrator, IntegratorSettings, Scaling
+    from tether_ocp.dynamics.base import Scaling
+    from tether_ocp.integrators.base import IntegratorSettings
+    from tether_ocp.integrators.integration import GridIntegrator
 
     from tether_ocp.integrators.oracle import _dae, _newton_jacobian
 
@@ -182,7 +186,9 @@ def test_compiled_sensitivities_are_the_interpreted_ones(compiling, monkeypatch)
     equations, the central-gravity twin's block Newton matrix beside it, one library): on
     fig07, where the twin is not the model, the same derivatives as the virtual machine's
     SX Functions."""
-    from tether_ocp.integrators.integration import GridIntegrator, IntegratorSettings, Scaling
+    from tether_ocp.dynamics.base import Scaling
+    from tether_ocp.integrators.base import IntegratorSettings
+    from tether_ocp.integrators.integration import GridIntegrator
 
     scenario = tether_ocp.load_scenario(
         Path(__file__).parents[1] / "scenarios" / "fig07_perturbed_baseline.toml").updated(

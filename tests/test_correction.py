@@ -11,7 +11,9 @@ import pytest
 import tether_ocp
 from tether_ocp.correction import (CorrectionError, CorrectionInfo, StateCorrection,
                                    propagate_corrected)
-from tether_ocp.integrators.integration import IntegratorSettings, Scaling, Stepper
+from tether_ocp.dynamics.base import Scaling
+from tether_ocp.integrators.base import IntegratorSettings
+from tether_ocp.integrators.integration import Stepper
 from tether_ocp.simulation import _propagate_with_correction, output_grid
 from tether_ocp.trajectory import Trajectory
 

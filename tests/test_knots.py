@@ -13,7 +13,9 @@ import tether_ocp
 from reference import tidal_difference
 from tether_ocp.constants import GM_EARTH_M3_S2
 from tether_ocp.dynamics.knots import PROFILE_COLUMNS, KnotProfile, ProfileError, read_profile
-from tether_ocp.integrators.integration import GridIntegrator, IntegratorSettings, Scaling
+from tether_ocp.dynamics.base import Scaling
+from tether_ocp.integrators.base import IntegratorSettings
+from tether_ocp.integrators.integration import GridIntegrator
 from tether_ocp.simulation import output_grid
 from tether_ocp.tension import tension_series
 

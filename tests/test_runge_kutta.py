@@ -13,7 +13,9 @@ import numpy as np
 import pytest
 
 import tether_ocp
-from tether_ocp.integrators.integration import IntegrationError, IntegratorSettings, Scaling, Stepper
+from tether_ocp.dynamics.base import Scaling
+from tether_ocp.integrators.base import IntegrationError, IntegratorSettings
+from tether_ocp.integrators.integration import Stepper
 from tether_ocp.integrators.runge_kutta import Tableau, dop853, dop853_event, transition_step_limit
 
 from test_physics import SCENARIO_DIR, reference_for, scenario, tension_error

@@ -138,7 +138,9 @@ def test_perturbed_derivatives_agree_with_central_differences():
 def test_a_seed_on_environment_data_is_refused_by_name():
     """Only the physical parameters are variables of the sensitivity equations: a seed on
     the ephemeris or the Earth orientation's data would be silently dropped otherwise."""
-    from tether_ocp.integrators.integration import GridIntegrator, IntegratorSettings, Scaling
+    from tether_ocp.dynamics.base import Scaling
+    from tether_ocp.integrators.base import IntegratorSettings
+    from tether_ocp.integrators.integration import GridIntegrator
 
     model, p, x0 = tether_ocp.prepare(FIG07.updated({"propagation": {"duration_s": 60.0}}))
     physical = set(model.params.physical_names)

@@ -8,7 +8,9 @@ import numpy as np
 import pytest
 
 import tether_ocp
-from tether_ocp.integrators.integration import IntegratorSettings, Scaling, Stepper
+from tether_ocp.dynamics.base import Scaling
+from tether_ocp.integrators.base import IntegratorSettings
+from tether_ocp.integrators.integration import Stepper
 from tether_ocp.simulation import SlackTetherError
 
 SCENARIOS = Path(__file__).parents[1] / "scenarios"

@@ -496,7 +496,9 @@ def test_shadow_transition_and_its_rate_along_an_orbit():
     import tether_ocp
     from pathlib import Path
 
-    from tether_ocp.integrators.integration import IntegratorSettings, Scaling, Stepper
+    from tether_ocp.dynamics.base import Scaling
+    from tether_ocp.integrators.base import IntegratorSettings
+    from tether_ocp.integrators.integration import Stepper
 
     scenario = tether_ocp.load_scenario(Path(__file__).parents[1] / "scenarios"
                                         / "fig07_perturbed_baseline.toml").updated(

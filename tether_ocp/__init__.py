@@ -12,7 +12,7 @@ import importlib
 
 from tether_ocp.dynamics.knots import KnotProfile, read_profile
 from tether_ocp.dynamics.rigid import RigidTether
-from tether_ocp.integrators.integration import IntegrationError
+from tether_ocp.integrators.base import IntegrationError
 from tether_ocp.scenario import Scenario, ScenarioError, load_scenario, scenario_from_dict
 from tether_ocp.simulation import (InaccurateRunWarning, Propagator, SlackTetherError,
                                    build_model, initial_state, prepare, simulate)

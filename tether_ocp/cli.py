@@ -42,7 +42,7 @@ from tether_ocp.correction import CORRECTION_METRICS, CorrectionError
 from tether_ocp.dynamics.knots import PROFILE_COLUMNS
 from tether_ocp.deployment.verification import TRAJECTORY_COLUMNS
 from tether_ocp.integrators.cache import CacheError
-from tether_ocp.integrators.integration import IntegrationError
+from tether_ocp.integrators.base import IntegrationError
 from tether_ocp.scenario import ScenarioError, load_scenario, parse_override
 from tether_ocp.simulation import SlackTetherError, compare_correction, simulate
 

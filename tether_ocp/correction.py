@@ -26,7 +26,7 @@ import casadi as ca
 import numpy as np
 
 from tether_ocp.integrators.compiled import cached
-from tether_ocp.integrators.integration import Scaling
+from tether_ocp.dynamics.base import Scaling
 from tether_ocp.dynamics.rigid import RigidTether
 
 CORRECTION_METRICS = ("paper", "mass")

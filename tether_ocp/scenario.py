@@ -31,11 +31,11 @@ from tether_ocp.dynamics.knots import KnotProfile, ProfileError, read_profile
 from tether_ocp.forces.drag import DEFAULT_AREA_M2, DEFAULT_CD
 from tether_ocp.forces.srp import DEFAULT_CR
 from tether_ocp.environment.gravity_models import GRAVITY_MODELS, load_gravity_model
-from tether_ocp.integrators.integration import AUTO, INTEGRATORS, default_rtol, rtol_floor
-from tether_ocp.integrators.integration import CVODES_METHODS as VALID_CVODES_METHODS
+from tether_ocp.integrators.base import CVODES_METHODS as VALID_CVODES_METHODS
+from tether_ocp.integrators.registry import AUTO, METHODS, default_rtol, rtol_floor
 from tether_ocp.dynamics.rigid import LAYOUTS as VALID_LAYOUTS
 
-VALID_INTEGRATORS = (AUTO, *INTEGRATORS)
+VALID_INTEGRATORS = (AUTO, *METHODS)
 VALID_GRAVITY = ("point-mass", *GRAVITY_MODELS)
 VALID_BODIES = ("sun", "moon")
 VALID_ATMOSPHERES = tuple(ATMOSPHERE_MODELS)

@@ -24,9 +24,11 @@ from tether_ocp.forces import (Drag, Geopotential, PointMassGravity, SolarRadiat
                                ThirdBodyGravity)
 from tether_ocp.environment.gravity_models import load_gravity_model
 from tether_ocp.integrators.compiled import BuildInfo, all_cached
-from tether_ocp.integrators.integration import (AUTO, GridIntegrator, IntegratorSettings,
-                                                Scaling, Stepper, UnsupportedModelError,
-                                                auto_method, check_supported)
+from tether_ocp.dynamics.base import Scaling
+from tether_ocp.integrators.base import IntegratorSettings, UnsupportedModelError
+from tether_ocp.integrators.integration import (GridIntegrator, Stepper, auto_method,
+                                                check_supported)
+from tether_ocp.integrators.registry import AUTO
 from tether_ocp.dynamics.length import ConstantLength, LengthProfile
 from tether_ocp.dynamics.base import declarations
 from tether_ocp.dynamics.rigid import RigidTether

@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from tether_ocp.integrators.integration import AUTO, default_rtol
+from tether_ocp.integrators.registry import AUTO, default_rtol
 from tether_ocp.libration import libration_angles
 from tether_ocp.tables import write_csv, write_netcdf
 from tether_ocp.tension import Advance, TensionMinimum, minimum_tension, tension_series

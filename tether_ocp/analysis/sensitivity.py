@@ -38,8 +38,9 @@ from tether_ocp.tables import write_csv, write_netcdf
 from tether_ocp.analysis.values import LIBRATION_VALUES, StudyValues
 from tether_ocp.integrators.buffered import BufferedFunction
 from tether_ocp.integrators.compiled import DERIVATIVE_FLAGS, all_cached, cached
-from tether_ocp.integrators.integration import (GridIntegrator, IntegratorSettings, Scaling,
-                                                Stepper)
+from tether_ocp.dynamics.base import Scaling
+from tether_ocp.integrators.base import IntegratorSettings
+from tether_ocp.integrators.integration import GridIntegrator, Stepper
 from tether_ocp.integrators.oracle import physical_indices
 from tether_ocp.dynamics.rigid import RigidTether
 from tether_ocp.scenario import Scenario

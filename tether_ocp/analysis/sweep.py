@@ -37,7 +37,7 @@ from tether_ocp.analysis.executors import LocalExecutor
 from tether_ocp.analysis.uncertainty import draw
 from tether_ocp.analysis.values import LIBRATION_VALUES, StudyValues, nominal_libration
 from tether_ocp.correction import CorrectionError
-from tether_ocp.integrators.integration import IntegrationError
+from tether_ocp.integrators.base import IntegrationError
 from tether_ocp.scenario import Scenario
 from tether_ocp.simulation import Propagator
 from tether_ocp.tension import minimum_tension

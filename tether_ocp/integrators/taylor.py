@@ -27,6 +27,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from tether_ocp.integrators.base import UnsupportedModelError
 from tether_ocp.integrators.stepping import HEAD, OneStepIntegrator, event_function
 
 _NAMES = {getattr(ca, name): name[3:].lower() for name in dir(ca) if name.startswith("OP_")}
@@ -37,10 +38,6 @@ _SUPPORTED = {"add", "sub", "mul", "div", "constpow", *_UNARY}
 def taylor_order(rtol: float) -> int:
     """The order p = ceil(-ln(rtol) / 2) + 1 (Jorba & Zou), at least 4."""
     return max(4, math.ceil(-math.log(rtol) / 2) + 1)
-
-
-class UnsupportedModelError(ValueError):
-    """The right-hand side uses operations without a Taylor recurrence here."""
 
 
 def require_recurrences(rhs: ca.Function) -> None:
