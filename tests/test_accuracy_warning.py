@@ -11,7 +11,7 @@ import pytest
 
 import tether_ocp
 from tether_ocp.cli import EXIT_OK, main
-from tether_ocp.trajectory import LENGTH_DRIFT_LIMIT
+from tether_ocp.dynamics.rigid import LENGTH_DRIFT_LIMIT
 
 SCENARIOS = Path(__file__).parents[1] / "scenarios"
 FIG05 = SCENARIOS / "fig05_beta20_alphadot.toml"

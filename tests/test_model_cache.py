@@ -10,12 +10,13 @@ import pytest
 import tether_ocp
 from tether_ocp import model_cache
 from tether_ocp.integrators import compiled
+from tether_ocp.scenario.schema import data_keys
 
 SCENARIOS = Path(__file__).parents[1] / "scenarios"
 FIG07 = tether_ocp.load_scenario(SCENARIOS / "fig07_perturbed_baseline.toml").updated(
     {"propagation": {"duration_s": 3600.0}})
 
-DATA_CHANGES = [  # every key of model_cache.DATA_KEYS, to another valid value
+DATA_CHANGES = [  # every data key of the scenario schema, to another valid value
     {"satellites": {"m1_kg": 16.0, "m2_kg": 4.0, "area1_m2": 0.3, "area2_m2": 0.2,
                     "cd1": 2.0, "cd2": 2.1, "cr1": 1.2, "cr2": 1.1}},
     {"tether": {"length_m": 12.0}},
@@ -28,6 +29,22 @@ DATA_CHANGES = [  # every key of model_cache.DATA_KEYS, to another valid value
     {"propagation": {"state_correction": "paper", "correction_interval_s": 100.0}},
     {"libration": {"alpha_deg": 5.0}, "name": "another", "description": "another"},
 ]
+
+
+ELSEWHERE = {("tether", "profile"),  # test_profiles_with_as_many_knots_share_a_key
+             *(("tether", key) for key in ("stiffness_N", "damping_ratio", "initial_stretch_m"))}
+# the elastic line's: test_elastic_lines_of_other_values_share_a_key
+
+
+def test_every_data_key_is_changed_here():
+    """A key the schema marks as data is left out of the key: each must be changed by
+    DATA_CHANGES (or its own test), so that one wrongly marked is caught."""
+    keys, whole = data_keys()
+    marked = {(table, key) for table, names in keys.items() for key in names}
+    changed = {(table, key) for change in DATA_CHANGES for table, entries in change.items()
+               if isinstance(entries, dict) for key in entries}
+    assert marked - changed == ELSEWHERE
+    assert set(whole) == {"name", "description", "libration", "uncertainty"}
 
 
 def _fresh(scenario) -> tether_ocp.RigidTether:
@@ -80,6 +97,20 @@ def test_profiles_with_as_many_knots_share_a_key(tmp_path):
     second = scenario_with("b.csv", [2.0, 6.0, 10.0])
     third = scenario_with("c.csv", [1.0, 3.0, 6.0, 10.0])
     assert _key(first) == _key(second) != _key(third)
+    assert _fresh(first).core.serialize() == _fresh(second).core.serialize()
+
+
+def test_elastic_lines_of_other_values_share_a_key():
+    """The elastic line's stiffness, damping and initial stretch are parameters: other values
+    give one key and one model; a stretch given (a parameter) or left to the static one
+    (computed) another key."""
+    line = {"model": "elastic", "stiffness_N": 2e4, "damping_ratio": 0.05,
+            "initial_stretch_m": 1e-6}
+    first = FIG07.updated({"tether": line})
+    second = FIG07.updated({"tether": {**line, "stiffness_N": 1e6, "damping_ratio": 0.0,
+                                       "initial_stretch_m": -0.01}})
+    static = FIG07.updated({"tether": {"model": "elastic", "stiffness_N": 2e4}})
+    assert _key(first) == _key(second) != _key(static) != _key(FIG07)
     assert _fresh(first).core.serialize() == _fresh(second).core.serialize()
 
 

@@ -6,7 +6,8 @@ constraint differentiated twice) takes 0.125 s, a quarter of a warm command-line
 ``build_model`` (the forces' data, the core loaded, the model derived from it) takes 0.04 s.
 
 The key is what the model's expressions depend on and nothing more: the scenario without
-the values that are only parameter values or the initial state (:data:`DATA_KEYS`;
+the values that are only parameter values or the initial state (the keys the scenario's
+schema marks as data, :func:`tether_ocp.scenario.schema.data_keys`;
 ``tests/test_model_cache.py`` checks that changing each of them changes no expression),
 the names of the parameters (they hold the environment's slots and a knot profile's knots),
 the package build (:func:`~tether_ocp.integrators.cache.package_build`: the gravity fields
@@ -25,32 +26,19 @@ import casadi as ca
 
 from tether_ocp.integrators.cache import build_dir, claim, package_build, stored
 from tether_ocp.integrators.compiled import compiler
+from tether_ocp.scenario.schema import data_keys
 from tether_ocp.dynamics.rigid import RigidTether
-
-DATA_KEYS = {
-    "satellites": ("m1_kg", "m2_kg", "area1_m2", "area2_m2", "cd1", "cd2", "cr1", "cr2"),
-    "tether": ("length_m", "profile"),  # a profile's knots are parameters (their count in the names)
-    "orbit": ("altitude_km", "semi_major_axis_km", "eccentricity", "inclination_deg",
-              "raan_deg", "arg_perigee_deg", "true_anomaly_deg"),
-    "propagation": ("duration_s", "duration_orbits", "output_step_s", "integrator",
-                    "cvodes_method", "rtol", "on_slack", "state_correction",
-                    "correction_interval_s"),
-}
-"""Scenario values that enter the model only as parameter values (a span's length as the
-environment's data) or not at all; with the tables below (the initial state, the studies'
-inputs) they are left out of the key."""
-
-DATA_TABLES = ("name", "description", "libration", "uncertainty")
 
 _CORES: dict[str, ca.Function] = {}  # in this process, by key
 
 
 def structure_key(raw: dict, parameter_names: Sequence[str]) -> str:
     """The key of the model a scenario (its TOML table ``raw``) builds with these parameters."""
+    data, whole = data_keys()
     structure = {table: ({key: value for key, value in entries.items()
-                          if key not in DATA_KEYS.get(table, ())}
+                          if key not in data.get(table, ())}
                          if isinstance(entries, dict) else entries)
-                 for table, entries in raw.items() if table not in DATA_TABLES}
+                 for table, entries in raw.items() if table not in whole}
     text = json.dumps([structure, list(parameter_names), package_build(), ca.__version__],
                       sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:20]

@@ -11,7 +11,7 @@ from __future__ import annotations
 import time
 import warnings
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
@@ -30,13 +30,15 @@ from tether_ocp.integrators.integration import (GridIntegrator, Stepper, auto_me
                                                 check_supported)
 from tether_ocp.integrators.registry import AUTO
 from tether_ocp.dynamics.length import ConstantLength, LengthProfile
-from tether_ocp.dynamics.base import declarations
-from tether_ocp.dynamics.rigid import RigidTether
+from tether_ocp.dynamics.base import TetherDynamics, declarations
+from tether_ocp.dynamics.elastic import ElasticTether
+from tether_ocp.dynamics.registry import MODELS
 from tether_ocp.model_cache import cached_model, structure_key
 from tether_ocp.orbit import elements_to_state
 from tether_ocp.scenario import VALID_ON_SLACK, Scenario, ScenarioError
 from tether_ocp.environment.timescales import Epoch
-from tether_ocp.tension import compiled_tension, tension_series
+from tether_ocp.events import Event, propagate_through_events, scan_count
+from tether_ocp.tension import TensionSamples, compiled_tension, tension_series
 from tether_ocp.trajectory import Trajectory
 
 SLACK_TIME_TOL_S = 1e-5
@@ -51,8 +53,9 @@ class InaccurateRunWarning(UserWarning):
     """The integration kept the tether length too loosely for its numbers to be trusted."""
 
 
-def build_model(scenario: Scenario, length: LengthProfile | None = None) -> RigidTether:
-    """The symbolic model a scenario describes (forces, length profile, layout).
+def build_model(scenario: Scenario, length: LengthProfile | None = None,
+                tether_model: str | None = None) -> TetherDynamics:
+    """The symbolic model a scenario describes (tether model, forces, length profile).
 
     Forces that need the Sun (third body, radiation pressure, Harris-Priester drag)
     share one DE405 ephemeris, and those that need the Earth's orientation (the
@@ -61,8 +64,9 @@ def build_model(scenario: Scenario, length: LengthProfile | None = None) -> Rigi
     EarthOrientation, both built for the scenario's duration, their data parameters of
     the model (so that one compiled model serves runs of any length up to ~4 days).
     ``length`` replaces the scenario's length (``[tether] profile``, else the constant
-    ``length_m``). Without it, the model is derived from the core cached for the scenario's
-    structure when there is one (:mod:`tether_ocp.model_cache`).
+    ``length_m``), ``tether_model`` its ``[tether] model`` (a design model is rigid whatever
+    the line it is flown on). Without either, the model is derived from the core cached for
+    the scenario's structure when there is one (:mod:`tether_ocp.model_cache`).
     """
     forces, sats = scenario.forces, scenario.satellites
     epoch = Epoch(scenario.orbit.epoch, forces.ut1_utc_s)
@@ -96,19 +100,25 @@ def build_model(scenario: Scenario, length: LengthProfile | None = None) -> Rigi
     profile = length or scenario.tether.profile or ConstantLength(scenario.tether.length_m)
     environment = [part for part in (orientation, ephemeris) if part is not None]
 
-    def make(core: ca.Function | None) -> RigidTether:
-        return RigidTether(sats.m1_kg, sats.m2_kg, forces1=forces1, forces2=forces2,
-                           length=profile, layout=scenario.propagation.layout,
-                           environment=environment, core=core)
+    tether = scenario.tether
+    kind = MODELS[tether_model or tether.model]
+    options = ({"stiffness_N": tether.stiffness_N, "damping_ratio": tether.damping_ratio,
+                "initial_stretch_m": tether.initial_stretch_m} if kind is ElasticTether
+               else {"layout": scenario.propagation.layout})
 
-    if length is not None:  # not the scenario's: not what its key describes
+    def make(core: ca.Function | None) -> TetherDynamics:
+        return kind(sats.m1_kg, sats.m2_kg, forces1, forces2, profile, environment=environment,
+                    core=core, **options)
+
+    if length is not None or tether_model is not None:  # not what the scenario's key describes
         return make(None)
-    declared, _ = declarations(sats.m1_kg, sats.m2_kg, forces1, forces2, profile, environment)
+    declared, _ = declarations(sats.m1_kg, sats.m2_kg, forces1, forces2, profile, environment,
+                               kind.line_parameters(**options))
     names = list(dict.fromkeys(par.name for par in declared))  # the model's, duplicates once
     return cached_model(structure_key(scenario.raw, names), make)
 
 
-def initial_state(scenario: Scenario, model: RigidTether, p, libration=None):
+def initial_state(scenario: Scenario, model: TetherDynamics, p, libration=None):
     """State x0 (12,) in the model's layout from the orbit elements and libration.
 
     The centre of mass takes the osculating elements (with the model's GM); the
@@ -141,7 +151,7 @@ def initial_state(scenario: Scenario, model: RigidTether, p, libration=None):
     return np.asarray(x0, dtype=float).ravel() if isinstance(x0, ca.DM) else x0
 
 
-def integrator_settings(scenario: Scenario, model: RigidTether) -> IntegratorSettings:
+def integrator_settings(scenario: Scenario, model: TetherDynamics) -> IntegratorSettings:
     """The integrator and tolerance the scenario runs with on its model: ``"auto"``
     resolved by :func:`~tether_ocp.integrators.integration.auto_method`."""
     prop = scenario.propagation
@@ -149,17 +159,18 @@ def integrator_settings(scenario: Scenario, model: RigidTether) -> IntegratorSet
     return IntegratorSettings(method, prop.rtol, prop.cvodes_method)
 
 
-def prepare(scenario: Scenario) -> tuple[RigidTether, np.ndarray, np.ndarray]:
+def prepare(scenario: Scenario) -> tuple[TetherDynamics, np.ndarray, np.ndarray]:
     """The scenario's model, its nominal parameter vector p and the initial state x0 (12,)."""
     model = build_model(scenario)
     p = model.params.values()
     return model, p, initial_state(scenario, model, p)
 
 
-def require_taut(scenario: Scenario, model: RigidTether, x0: np.ndarray, p: np.ndarray) -> float:
-    """The initial tension (N); SlackTetherError if the tether is slack there (<= 0)."""
+def require_taut(scenario: Scenario, model: TetherDynamics, x0: np.ndarray, p: np.ndarray) -> float:
+    """The initial tension (N); SlackTetherError if the tether is slack there (<= 0) and its
+    model stops being physics at slack (the rigid line; an elastic line may start slack)."""
     tension0 = float(model.tension(0.0, x0, p))
-    if not tension0 > 0:
+    if model.slack_is_terminal and not tension0 > 0:
         raise SlackTetherError(
             f"{scenario.source}: the tether is slack at the initial state (tension "
             f"{tension0:.4g} N <= 0): the libration angles/rates in [libration] give no "
@@ -173,11 +184,15 @@ class Propagated:
     """One run of a :class:`Propagator`: what a trajectory is made of.
 
     times, states, tension_N : output times (n,), s (with ``stopped_at_slack``, the last is the
-        slack instant), states (n, 12) and tension (n,), N.
+        slack instant), states (n, n_x) and tension (n,), N.
     slack_t_s : first time the tension reaches zero, s, or None.
     corrections : the state correction's record per output, or None.
     steps, wall_s : integrator steps and integration wall time, s.
-    advance : the step between outputs (for the minimum of the continuous tension).
+    advance : the step between outputs (for the extremes of the continuous tension).
+    events : the slack and retaut events of a line that carries on through slack
+        (:mod:`tether_ocp.events`), in time order; empty for the rigid line.
+    samples : the tension sampled between the outputs, for the extremes of a line with
+        events; None: the outputs are the samples.
     """
 
     times: np.ndarray
@@ -189,6 +204,8 @@ class Propagated:
     steps: int
     wall_s: float
     advance: Stepper
+    events: list[Event] = field(default_factory=list)
+    samples: TensionSamples | None = None
 
 
 class Propagator:
@@ -236,7 +253,9 @@ class Propagator:
         start = time.perf_counter()
         model, settings, prop = self.model, self.settings, self.scenario.propagation
         own = Scaling.at_initial_state(model, self.x0, self.p)
-        if prop.state_correction == "off":
+        if not model.slack_is_terminal:  # integrated between its events: no grid integrator
+            pass
+        elif prop.state_correction == "off":
             self._grid_integrator = GridIntegrator(model, settings, self.grid, own)
             self.builds.append(self._grid_integrator.build_info)
         else:
@@ -249,6 +268,10 @@ class Propagator:
                 self.builds.append(self._steppers[n].build_info)
         self._stepper = Stepper(model, settings, own)  # between outputs: slack, minimum tension
         self.builds += [self._stepper.build_info, compiled_tension(model)[1]]
+        if not model.slack_is_terminal:  # the samples between outputs of its regime events
+            count = scan_count(model.regime_period_s(self.p), self.scenario.propagation.output_step_s)
+            self._scan = Stepper(model, settings, own, outputs=count)
+            self.builds.append(self._scan.build_info)
         self.build_s += time.perf_counter() - start
 
     def _correction_every(self) -> int:
@@ -267,6 +290,14 @@ class Propagator:
         scaling = Scaling.at_initial_state(self.model, x0, p)
         model, grid, stepper = self.model, self.grid, self._stepper.with_scaling(scaling)
         start = time.perf_counter()
+        if not model.slack_is_terminal:
+            through = propagate_through_events(
+                model.regime, compiled_tension(model)[0], self._scan.with_scaling(scaling),
+                stepper, grid, x0, p)
+            slack = next((e.t_s for e in through.events if e.kind == "slack"), None)
+            return Propagated(grid, through.states, tension_series(model, grid, through.states, p),
+                              slack, False, None, through.steps, time.perf_counter() - start,
+                              stepper, through.events, through.samples)
         if self._grid_integrator is not None:
             integrator = self._grid_integrator.with_scaling(scaling)
             states, corrections = integrator(x0, p), None
@@ -316,7 +347,7 @@ def simulate(
     Warns
     -----
     InaccurateRunWarning : the length drifted by more than
-        :data:`tether_ocp.trajectory.LENGTH_DRIFT_LIMIT` of L (also in the summary's
+        :data:`tether_ocp.dynamics.rigid.LENGTH_DRIFT_LIMIT` of L (also in the summary's
         ``accuracy_warning``).
     """
     say = progress or (lambda message: None)
@@ -342,7 +373,7 @@ def simulate(
         slack_t_s=run.slack_t_s, stopped_at_slack=run.stopped_at_slack,
         steps=run.steps, wall_s=run.wall_s, build_s=propagator.build_s,
         corrections=run.corrections, cache_hit=all_cached(propagator.builds),
-        tension_N=run.tension_N, integrator=method,
+        tension_N=run.tension_N, integrator=method, events=run.events, samples=run.samples,
     )
     warning = trajectory.accuracy_warning()
     if warning is not None:
@@ -402,7 +433,7 @@ def output_grid(duration_s: float, step_s: float) -> np.ndarray:
     return step_s * np.arange(count + 1)
 
 
-def first_slack(model: RigidTether, stepper: Stepper, grid: np.ndarray, states: np.ndarray,
+def first_slack(model: TetherDynamics, stepper: Stepper, grid: np.ndarray, states: np.ndarray,
                 p: np.ndarray, tension: np.ndarray) -> tuple[float, np.ndarray, int] | None:
     """(t, state, k): the first instant the tension goes from > 0 to <= 0, located between
     outputs k and k + 1 on restarted integrations (see the module docstring), or None."""

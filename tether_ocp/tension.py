@@ -25,7 +25,7 @@ import numpy as np
 from tether_ocp.integrators.compiled import BuildInfo, cached, per_model
 
 if TYPE_CHECKING:
-    from tether_ocp.dynamics.rigid import RigidTether
+    from tether_ocp.dynamics.base import TetherDynamics
 
 MINIMUM_TIME_TOL_S = 1e-4
 """Accuracy (s) of the time of the minimum; the tension is quadratic there, so its value
@@ -36,7 +36,7 @@ _FLAT = 1e-12
 possible value is not lower than the best by more than this is not refined."""
 
 Advance = Callable[[np.ndarray, np.ndarray, float, float], np.ndarray]
-"""advance(x, p, t0, h) -> the state (12,) at t0 + h from x at t0 (e.g. a ``Stepper``)."""
+"""advance(x, p, t0, h) -> the state (n,) at t0 + h from x at t0 (e.g. a ``Stepper``)."""
 
 
 @dataclass(frozen=True)
@@ -47,7 +47,7 @@ class TensionMinimum:
     ----------
     t_s : time of the minimum, s.
     tension_N : the minimum tension, N (<= 0 if the tether goes slack).
-    state : (12,) the state at ``t_s`` in the model's layout.
+    state : (n,) the state at ``t_s``.
     start : index of the output the state was integrated from (t_s - t[start] <= two
         output steps), so a derivative of the minimum can be formed through the same
         integration.
@@ -59,14 +59,14 @@ class TensionMinimum:
     start: int
 
 
-def tension_series(model: "RigidTether", t_s: np.ndarray, states: np.ndarray,
+def tension_series(model: "TetherDynamics", t_s: np.ndarray, states: np.ndarray,
                    p: np.ndarray) -> np.ndarray:
-    """The tension (n,), N, of the states (n, 12) at times t_s (s)."""
+    """The tension (n,), N, of the states (n, n_x) at times t_s (s)."""
     t_row = np.asarray(t_s, dtype=float).reshape(1, -1)  # inputs side by side: no map made
     return np.asarray(compiled_tension(model)[0](t_row, states.T, p)).ravel()
 
 
-def compiled_tension(model: "RigidTether") -> tuple[ca.Function, BuildInfo]:
+def compiled_tension(model: "TetherDynamics") -> tuple[ca.Function, BuildInfo]:
     """``model.tension`` compiled and cached like the integrators, once per model object, and
     how it came to be: a sweep evaluates it at every output of every sample (fig07, 4321
     outputs: 0.09 s in the virtual machine, as long as the integration)."""
@@ -76,14 +76,40 @@ def compiled_tension(model: "RigidTether") -> tuple[ca.Function, BuildInfo]:
             "tension", inputs, [model.tension_expr], *names, jit)))
 
 
-def minimum_tension(model: "RigidTether", p: np.ndarray, t_s: np.ndarray, states: np.ndarray,
+@dataclass(frozen=True)
+class TensionSamples:
+    """The tension sampled along a propagation, and where each sample can be reached from.
+
+    times, tension : (n,) the sample times (s) and the tension there (N).
+    origin_times, origin_states : (m,) and (m, n_x): states the integration can restart from.
+    origin : (n,) for each sample, the index of the last origin at or before it, so that
+        every state between two samples j - 1 and j + 1 is reached by integrating from
+        origin[j - 1].
+    """
+
+    times: np.ndarray
+    tension: np.ndarray
+    origin_times: np.ndarray
+    origin_states: np.ndarray
+    origin: np.ndarray
+
+    @classmethod
+    def at_outputs(cls, t_s: np.ndarray, states: np.ndarray,
+                   tension: np.ndarray) -> "TensionSamples":
+        """The samples of a run's outputs, each its own origin."""
+        t_s = np.asarray(t_s, dtype=float)
+        return cls(t_s, np.asarray(tension, dtype=float), t_s, np.asarray(states, dtype=float),
+                   np.arange(t_s.size))
+
+
+def minimum_tension(model: "TetherDynamics", p: np.ndarray, t_s: np.ndarray, states: np.ndarray,
                     advance: Advance, tension: np.ndarray | None = None) -> TensionMinimum:
     """The minimum of the continuous tension over [t_s[0], t_s[-1]].
 
     Parameters
     ----------
     model, p : the model and its parameter values.
-    t_s, states : the output times (n,), s, and the states (n, 12) there.
+    t_s, states : the output times (n,), s, and the states (n, n_x) there.
     advance : integrates a state from an output time (see :data:`Advance`).
     tension : (n,) the tension at the outputs, N, if the caller has it.
 
@@ -91,20 +117,36 @@ def minimum_tension(model: "RigidTether", p: np.ndarray, t_s: np.ndarray, states
     -------
     TensionMinimum
     """
-    t_s = np.asarray(t_s, dtype=float)
-    states = np.asarray(states, dtype=float)
-    samples = tension_series(model, t_s, states, p) if tension is None else np.asarray(tension)
-    k_low = int(np.argmin(samples))
-    best = TensionMinimum(float(t_s[k_low]), float(samples[k_low]), states[k_low], k_low)
-    flat = _FLAT * float(np.max(np.abs(samples)))
-    brackets = sorted(_brackets(samples), key=lambda bracket: bracket[1])
-    for k, lowest in brackets:
-        if lowest >= best.tension_N - flat:
+    samples = tension_series(model, t_s, states, p) if tension is None else tension
+    return tension_extreme(model, p, TensionSamples.at_outputs(t_s, states, samples), advance)
+
+
+def tension_extreme(model: "TetherDynamics", p: np.ndarray, samples: TensionSamples,
+                    advance: Advance, largest: bool = False) -> TensionMinimum:
+    """The minimum (or, ``largest``, the maximum) of the continuous tension over the samples'
+    span, refined from the samples as the module docstring says; its ``start`` is the index
+    of the origin its state was integrated from."""
+    sign = -1.0 if largest else 1.0
+    values = sign * np.asarray(samples.tension, dtype=float)
+    k_low = int(np.argmin(values))
+    best = _at_sample(p, samples, advance, k_low)
+    flat = _FLAT * float(np.max(np.abs(values)))
+    for k, lowest in sorted(_brackets(values), key=lambda bracket: bracket[1]):
+        if lowest >= sign * best.tension_N - flat:
             continue
-        refined = _refine(model, p, t_s, states, advance, k)
-        if refined.tension_N < best.tension_N:
+        refined = _refine(model, p, samples, advance, k, sign)
+        if sign * refined.tension_N < sign * best.tension_N:
             best = refined
     return best
+
+
+def _at_sample(p, samples: TensionSamples, advance, k: int) -> TensionMinimum:
+    """The extreme at sample k itself (its state from its origin)."""
+    origin = int(samples.origin[k])
+    t0, t = float(samples.origin_times[origin]), float(samples.times[k])
+    state = samples.origin_states[origin] if t == t0 else np.asarray(
+        advance(samples.origin_states[origin], p, t0, t - t0))
+    return TensionMinimum(t, float(samples.tension[k]), state, origin)
 
 
 def _brackets(samples: np.ndarray) -> list[tuple[int, float]]:
@@ -127,18 +169,21 @@ def _brackets(samples: np.ndarray) -> list[tuple[int, float]]:
     return found
 
 
-def _refine(model, p, t_s, states, advance, k) -> TensionMinimum:
-    """Bounded Brent minimisation of T(t) on [t_(k-1), t_(k+1)] (clipped to the horizon),
-    integrating from the output at its left end."""
-    start = max(k - 1, 0)
-    t0, x0 = float(t_s[start]), states[start]
-    end = float(t_s[min(k + 1, t_s.size - 1)])
+def _refine(model, p, samples: TensionSamples, advance, k: int, sign: float) -> TensionMinimum:
+    """Bounded Brent minimisation of sign T(t) on [t_(k-1), t_(k+1)] (clipped to the span),
+    integrating from the origin of sample k - 1."""
+    n = samples.times.size
+    left, right = max(k - 1, 0), min(k + 1, n - 1)
+    origin = int(samples.origin[left])
+    t0, x0 = float(samples.origin_times[origin]), samples.origin_states[origin]
+    start, end = float(samples.times[left]), float(samples.times[right])
 
     def tension_at(t: float) -> float:
-        return float(model.tension(t, advance(x0, p, t0, t - t0), p))
+        return sign * float(model.tension(t, advance(x0, p, t0, t - t0), p))
 
-    t_min, tension = _bounded_minimum(tension_at, t0, end, MINIMUM_TIME_TOL_S)
-    return TensionMinimum(t_min, tension, np.asarray(advance(x0, p, t0, t_min - t0)), start)
+    t_min, value = _bounded_minimum(tension_at, start, end, MINIMUM_TIME_TOL_S)
+    return TensionMinimum(t_min, sign * value, np.asarray(advance(x0, p, t0, t_min - t0)),
+                          origin)
 
 
 _GOLDEN = 0.5 * (3.0 - math.sqrt(5.0))

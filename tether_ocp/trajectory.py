@@ -11,10 +11,12 @@ import numpy as np
 from tether_ocp.integrators.registry import AUTO, default_rtol
 from tether_ocp.libration import libration_angles
 from tether_ocp.tables import write_csv, write_netcdf
-from tether_ocp.tension import Advance, TensionMinimum, minimum_tension, tension_series
+from tether_ocp.events import slack_intervals
+from tether_ocp.tension import (Advance, TensionMinimum, TensionSamples, tension_extreme,
+                                tension_series)
 
 if TYPE_CHECKING:
-    from tether_ocp.dynamics.rigid import RigidTether
+    from tether_ocp.dynamics.base import TetherDynamics
     from tether_ocp.scenario import Scenario
 
 COLUMNS = (
@@ -22,19 +24,13 @@ COLUMNS = (
     "x2_m", "y2_m", "z2_m", "vx2_m_s", "vy2_m_s", "vz2_m_s",
     "tension_N", "length_m", "alpha_deg", "beta_deg",
 )
-"""Names of the output table's columns (CSV) and variables (netCDF), in order."""
-
-EXTRA_COLUMNS = ("length_error_m", "rate_error_m_s")
-"""Further columns: |d| - L(t) (m) and d.d'/L - L' (m/s)."""
-
-LENGTH_DRIFT_LIMIT = 1e-4
-"""Largest drift of the tether length from L(t), as a fraction of L, before a run's tension
-and libration are flagged as unreliable (1 mm on a 10 m tether; the default rtol keeps it
-at 1e-11-1e-8, rtol 1e-3 lets it reach 0.2-0.8 and fakes a slack tether)."""
+"""Names of the output table's first columns (CSV) and variables (netCDF), in order; the
+tether model's own columns follow (``columns``: the rigid line's constraint errors
+``length_error_m``, ``rate_error_m_s``; the elastic line's ``stretch_m``)."""
 
 UNITS = {
     "t_s": "s", "tension_N": "N", "length_m": "m", "alpha_deg": "degree",
-    "beta_deg": "degree", "length_error_m": "m", "rate_error_m_s": "m s-1",
+    "beta_deg": "degree",
 }
 
 
@@ -47,16 +43,25 @@ class Trajectory:
     t_s : (n,) time since the epoch, s.
     r1_m, v1_m_s, r2_m, v2_m_s : (n, 3) inertial states of satellites 1 and 2.
     tension_N : (n,) tether tension, N (negative: the rigid model pushes, a real tether is slack).
-    tension_minimum : the minimum of the continuous tension over the horizon
-        (:func:`tether_ocp.tension.minimum_tension`), below the samples' when it dips between.
-    length_m : (n,) prescribed tether length L(t), m.
+    tension_minimum, tension_peak : the minimum and the maximum of the continuous tension over
+        the horizon (:func:`tether_ocp.tension.tension_extreme`), beyond the samples' where
+        it dips or peaks between them.
+    length_m : (n,) prescribed (for an elastic line the unstretched) tether length L(t), m.
     alpha_deg, beta_deg : (n,) libration angles (in (-180, 180] and [-90, 90]).
-    length_error_m, rate_error_m_s : (n,) constraint errors |d| - L and d.d'/L - L'.
+    extra : the tether model's own columns (name -> (n,)), also attributes of the
+        trajectory (``trajectory.length_error_m``, ``trajectory.stretch_m``).
+    drift : (n,) the model's judged invariant's error (relative to L where it is a length;
+        |d| - L for the rigid line, |u| - 1 for the elastic one), and ``drift_limit`` its
+        limit.
     energy_J : (n,) total energy, or None if a force is not conservative or L varies.
     angular_momentum : (n, 3) total angular momentum about the Earth's centre, kg m^2/s.
-    status : ``"completed"`` or ``"slack"`` (stopped at the first slack instant).
+    status : ``"completed"`` or ``"slack"`` (the rigid line stopped at the first slack
+        instant).
     message : one line for the user.
     slack_t_s : first time the tension reaches zero, s, or None.
+    events : a line that carries on through slack: its slack and retaut events
+        (:class:`tether_ocp.events.Event`), in time order.
+    tether_model : the model's name (``[tether] model``).
     steps, wall_s, build_s : integrator steps, integration and set-up wall times (s);
         ``build_s`` includes compiling or loading the compiled functions.
     corrections : with state correction, per output: ``newton_iterations``,
@@ -74,11 +79,14 @@ class Trajectory:
     v2_m_s: np.ndarray
     tension_N: np.ndarray
     tension_minimum: TensionMinimum
+    tension_peak: TensionMinimum
     length_m: np.ndarray
     alpha_deg: np.ndarray
     beta_deg: np.ndarray
-    length_error_m: np.ndarray
-    rate_error_m_s: np.ndarray
+    extra: dict[str, np.ndarray]
+    extra_units: dict[str, str]
+    drift: np.ndarray
+    drift_limit: float
     energy_J: np.ndarray | None
     angular_momentum: np.ndarray
     conserves_angular_momentum: bool
@@ -91,9 +99,19 @@ class Trajectory:
     corrections: dict[str, np.ndarray] | None = None
     info: dict[str, Any] = field(default_factory=dict)
     r_cm_m: np.ndarray | None = None
+    events: list = field(default_factory=list)
+    tether_model: str = "rigid"
+
+    def __getattr__(self, name: str) -> np.ndarray:
+        """The tether model's own columns as attributes (``length_error_m``, ``stretch_m``)."""
+        extra = self.__dict__.get("extra", {})
+        if name in extra:
+            return extra[name]
+        raise AttributeError(f"{type(self).__name__!r} of a {self.__dict__.get('tether_model')} "
+                             f"tether has no attribute {name!r}")
 
     @classmethod
-    def from_states(cls, model: "RigidTether", p: np.ndarray, t_s: np.ndarray,
+    def from_states(cls, model: "TetherDynamics", p: np.ndarray, t_s: np.ndarray,
                     states: np.ndarray, *, scenario: "Scenario", advance: Advance,
                     slack_t_s: float | None,
                     stopped_at_slack: bool, steps: int, wall_s: float,
@@ -101,11 +119,15 @@ class Trajectory:
                     corrections: dict[str, np.ndarray] | None = None,
                     cache_hit: bool | None = None,
                     tension_N: np.ndarray | None = None,
-                    integrator: str | None = None) -> "Trajectory":
-        """Evaluate every output quantity of the model's states (n, 12) at times t_s;
-        ``advance`` integrates between outputs (for the continuous minimum of the tension),
+                    integrator: str | None = None,
+                    events: list | None = None,
+                    samples: TensionSamples | None = None) -> "Trajectory":
+        """Evaluate every output quantity of the model's states (n, n_x) at times t_s;
+        ``advance`` integrates between outputs (for the extremes of the continuous tension),
         ``tension_N`` (n,), N, if the caller has it already (the most costly of them);
-        ``integrator`` the method that ran (default: the scenario's; it resolves "auto")."""
+        ``integrator`` the method that ran (default: the scenario's; it resolves "auto");
+        ``events`` and ``samples`` those of a line with regime events
+        (:class:`tether_ocp.simulation.Propagated`)."""
         # each Function called once on all outputs (its inputs stacked side by side):
         # Function.map(n) costs 0.07-0.1 s to make with fig07's 380 parameters
         xs, ts = states.T, np.asarray(t_s, dtype=float)[None, :]
@@ -115,8 +137,13 @@ class Trajectory:
         tension = (tension_series(model, t_s, states, p) if tension_N is None
                    else np.asarray(tension_N, dtype=float))
         length = np.asarray(model.length(ts, p)[0]).ravel()
-        length_error, rate_error = (np.asarray(e).ravel()
-                                    for e in model.invariant_errors(ts, xs, p))
+        extra = {name: np.asarray(value).ravel() for (name, _), value in
+                 zip(model.columns, _outputs(model.extra_columns(ts, xs, p)))}
+        judged = [(invariant, np.asarray(value).ravel()) for invariant, value in
+                  zip(model.invariants, _outputs(model.invariant_errors(ts, xs, p)))
+                  if np.isfinite(invariant.limit)]
+        (invariant, errors), = judged
+        drift = np.abs(errors) / (length if invariant.per_length else 1.0)
         alpha, beta = libration_angles(r_cm, v_cm, d)
         par = dict(zip(model.params.names, p))
         m1, m2 = par["m1_kg"], par["m2_kg"]
@@ -126,8 +153,18 @@ class Trajectory:
             energy = np.asarray(model.energy(ts, xs, p)).ravel()
         momentum = m * np.cross(r_cm, v_cm) + m_red * np.cross(d, d_dot)
         prop = scenario.propagation
+        events = list(events or [])
+        if samples is None:
+            samples = TensionSamples.at_outputs(t_s, states, tension)
+        peak = tension_extreme(model, p, samples, advance, largest=True)
         if stopped_at_slack:
             status, message = "slack", f"tether goes slack at t = {slack_t_s:.3f} s"
+        elif not model.slack_is_terminal and slack_t_s is not None:
+            snaps = sum(event.kind == "retaut" for event in events)
+            status = "completed"
+            message = (f"completed {t_s[-1]:.3f} s; slack from t = {slack_t_s:.3f} s, "
+                       f"{snaps} snaps taut again, peak tension {peak.tension_N:.4g} N at "
+                       f"t = {peak.t_s:.3f} s")
         elif slack_t_s is not None:
             status = "completed"
             message = (f"tether goes slack at t = {slack_t_s:.3f} s; continued with the rigid "
@@ -137,10 +174,10 @@ class Trajectory:
         return cls(
             t_s=np.asarray(t_s, dtype=float), r1_m=sats[:, 0:3], v1_m_s=sats[:, 3:6],
             r2_m=sats[:, 6:9], v2_m_s=sats[:, 9:12], tension_N=tension,
-            tension_minimum=minimum_tension(model, p, t_s, states, advance, tension),
-            length_m=length,
-            alpha_deg=alpha, beta_deg=beta, length_error_m=length_error,
-            rate_error_m_s=rate_error, energy_J=energy, angular_momentum=momentum,
+            tension_minimum=tension_extreme(model, p, samples, advance), tension_peak=peak,
+            length_m=length, alpha_deg=alpha, beta_deg=beta, extra=extra,
+            extra_units=dict(model.columns), drift=drift, drift_limit=invariant.limit,
+            energy_J=energy, angular_momentum=momentum,
             conserves_angular_momentum=model.central_forces_only,
             status=status, message=message, slack_t_s=slack_t_s, steps=steps,
             wall_s=wall_s, build_s=build_s, corrections=corrections,
@@ -149,12 +186,12 @@ class Trajectory:
                   "cvodes_method": prop.cvodes_method, "rtol": prop.rtol,
                   "layout": prop.layout, "state_correction": prop.state_correction,
                   "cache_hit": cache_hit},
-            r_cm_m=r_cm,
+            r_cm_m=r_cm, events=events, tether_model=model.name,
         )
 
     # ------------------------------------------------------------------ tables
     def columns(self) -> dict[str, np.ndarray]:
-        """The output table: :data:`COLUMNS` then :data:`EXTRA_COLUMNS`, name -> (n,)."""
+        """The output table: :data:`COLUMNS` then the model's own, name -> (n,)."""
         table = {"t_s": self.t_s}
         for i, (r, v) in enumerate(((self.r1_m, self.v1_m_s), (self.r2_m, self.v2_m_s)), 1):
             for j, axis in enumerate("xyz"):
@@ -162,9 +199,8 @@ class Trajectory:
             for j, axis in enumerate("xyz"):
                 table[f"v{axis}{i}_m_s"] = v[:, j]
         table.update(tension_N=self.tension_N, length_m=self.length_m,
-                     alpha_deg=self.alpha_deg, beta_deg=self.beta_deg,
-                     length_error_m=self.length_error_m, rate_error_m_s=self.rate_error_m_s)
-        return {name: table[name] for name in COLUMNS + EXTRA_COLUMNS}
+                     alpha_deg=self.alpha_deg, beta_deg=self.beta_deg)
+        return {**{name: table[name] for name in COLUMNS}, **self.extra}
 
     def to_csv(self, path: str | PathLike) -> None:
         """Write the output table as CSV with a header row of column names."""
@@ -173,7 +209,8 @@ class Trajectory:
     def to_netcdf(self, path: str | PathLike) -> None:
         """Write the output table as netCDF (xarray with scipy's netCDF3 writer)."""
         table = self.columns()
-        write_netcdf(path, table, {name: UNITS.get(name, _unit_of(name)) for name in table},
+        units = {**self.extra_units, **UNITS}
+        write_netcdf(path, table, {name: units.get(name, _unit_of(name)) for name in table},
                      {"summary": self.summary(), "message": self.message})
 
     # ----------------------------------------------------------------- summary
@@ -200,12 +237,17 @@ class Trajectory:
             "alpha_max_deg": float(self.alpha_deg.max()),
             "beta_min_deg": float(self.beta_deg.min()),
             "beta_max_deg": float(self.beta_deg.max()),
-            "length_error_max_m": float(np.max(np.abs(self.length_error_m))),
-            "constraint_rate_error_max_m_s": float(np.max(np.abs(self.rate_error_m_s))),
+            "tether_model": self.tether_model,
+            "tension_peak_N": self.tension_peak.tension_N,
+            "tension_peak_t_s": self.tension_peak.t_s,
+            **self._line_summary(),
             "accuracy_warning": self.accuracy_warning(),
             "energy_rel_drift": energy_drift,
             "angular_momentum_rel_drift": momentum_drift,
             "slack_t_s": None if self.slack_t_s is None else float(self.slack_t_s),
+            "slack_intervals_s": self.slack_intervals(),
+            "snap_count": (None if self.tether_model == "rigid"
+                           else sum(event.kind == "retaut" for event in self.events)),
             **self._correction_summary(),
             "t_end_s": float(self.t_s[-1]),
             "steps": self.steps,
@@ -214,25 +256,46 @@ class Trajectory:
             **{k: v for k, v in self.info.items() if k != "scenario"},
         }
 
+    def slack_intervals(self) -> list[list[float | None]]:
+        """[start, end] (s) of each slack phase, end None if still slack at the end; a rigid
+        line's validity ends at its first slack, so it has at most one, open."""
+        if self.tether_model == "rigid" or not self.events:
+            return [] if self.slack_t_s is None else [[float(self.slack_t_s), None]]
+        return slack_intervals(self.events, float(self.t_s[-1]))
+
     def length_drift(self) -> float:
-        """Largest | |d| - L(t) | / L(t) the integration made, before any correction (-)."""
-        error = (self.length_error_m if self.corrections is None
-                 else self.corrections["length_error_before_m"])
+        """The largest drift of the model's judged invariant (:attr:`drift`), before any
+        correction: for the rigid line | |d| - L(t) | / L(t) (-)."""
+        if self.corrections is None:
+            return float(np.max(self.drift))
+        error = self.corrections["length_error_before_m"]
         return float(np.max(np.abs(error) / self.length_m[: len(error)]))
 
     def accuracy_warning(self) -> str | None:
-        """Why the run's numbers cannot be trusted, or None: the length drifted by more
-        than :data:`LENGTH_DRIFT_LIMIT` of L."""
+        """Why the run's numbers cannot be trusted, or None: the tether's invariant drifted by
+        more than its limit (for the rigid line 1e-4 of L)."""
         drift = self.length_drift()
-        if drift <= LENGTH_DRIFT_LIMIT:
+        if drift <= self.drift_limit:
             return None
-        return (f"the tether length drifted from L(t) by up to {drift:.1e} of L (limit "
-                f"{LENGTH_DRIFT_LIMIT:g}) with {self.info.get('integrator')} rtol "
+        what = ("the tether length drifted from L(t) by up to " + f"{drift:.1e} of L"
+                if self.tether_model == "rigid" else
+                f"the line's direction drifted from a unit vector by up to {drift:.1e}")
+        return (f"{what} (limit {self.drift_limit:g}) with {self.info.get('integrator')} rtol "
                 f"{self.info.get('rtol'):g}: the tension and libration are not reliable"
                 + ("" if self.slack_t_s is None else
                    f", nor the slack tether at t = {self.slack_t_s:.3f} s")
                 + "; tighten [propagation] rtol (default "
                 + f"{default_rtol(self.info.get('integrator', AUTO)):g})")
+
+    def _line_summary(self) -> dict[str, Any]:
+        """The rigid line's constraint errors, the elastic line's stretch (None for the other)."""
+        rigid = self.tether_model == "rigid"
+        largest = {name: float(np.max(np.abs(values))) for name, values in self.extra.items()}
+        stretch = self.extra.get("stretch_m")
+        return {"length_error_max_m": largest.get("length_error_m"),
+                "constraint_rate_error_max_m_s": largest.get("rate_error_m_s"),
+                "stretch_min_m": None if rigid else float(stretch.min()),
+                "stretch_max_m": None if rigid else float(stretch.max())}
 
     def _correction_summary(self) -> dict[str, Any]:
         names = {"correction_newton_iters_max": "newton_iterations",
@@ -252,3 +315,8 @@ def _unit_of(name: str) -> str:
     return "m s-1" if name.endswith("_m_s") else "m"
 
 
+
+
+def _outputs(result) -> tuple:
+    """A Function call's outputs as a tuple (one output comes back bare)."""
+    return result if isinstance(result, tuple) else (result,)

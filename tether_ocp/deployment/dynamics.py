@@ -62,7 +62,8 @@ class DeploymentDynamics:
 
     def __init__(self, scenario: Scenario):
         relative = scenario.updated({"propagation": {"layout": "relative"}})
-        model = build_model(relative, length=NodeLength(scenario.tether.length_m))
+        model = build_model(relative, length=NodeLength(scenario.tether.length_m),
+                            tether_model="rigid")
         self.model, self._scenario = model, relative
         names = model.params.names
         p_values = model.params.values()

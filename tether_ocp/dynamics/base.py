@@ -25,7 +25,7 @@ import numpy as np
 from tether_ocp.dynamics.length import LengthProfile
 from tether_ocp.forces.base import Force
 from tether_ocp.forces.point_mass import central_pair, point_mass_acceleration
-from tether_ocp.parameters import Parameter, ParameterSet
+from tether_ocp.parameters import Parameter
 
 
 @dataclass(frozen=True)
@@ -34,15 +34,18 @@ class Invariant:
 
     name : its key in the outputs (e.g. ``length_error_m``).
     unit : its unit.
-    limit : the drift, relative to ``scale`` of the run, beyond which the run's tension and
-        libration are not trusted (:class:`tether_ocp.simulation.InaccurateRunWarning`).
+    limit : the drift (relative to the tether length L(t) if ``per_length``) beyond which
+        the run's tension and libration are not trusted
+        (:class:`tether_ocp.simulation.InaccurateRunWarning`); inf: not judged.
     description : one line.
+    per_length : whether its drift is judged relative to L(t).
     """
 
     name: str
     unit: str
     limit: float
     description: str
+    per_length: bool = False
 
 
 class TetherDynamics(Protocol):

@@ -83,7 +83,8 @@ class RigidTether:
     name: ClassVar[str] = "rigid"
     slack_is_terminal: ClassVar[bool] = True
     invariants = (
-        Invariant("length_error_m", "m", LENGTH_DRIFT_LIMIT, "|d| - L(t)"),
+        Invariant("length_error_m", "m", LENGTH_DRIFT_LIMIT, "the tether length |d| - L(t)",
+                  per_length=True),
         Invariant("rate_error_m_s", "m s-1", float("inf"), "d.d'/L - L'"),
     )
 
@@ -112,6 +113,14 @@ class RigidTether:
         self.core = self._build_core(length) if core is None else core
         self.structure_key: str | None = None
         self._derive()
+
+    columns = (("length_error_m", "m"), ("rate_error_m_s", "m s-1"))
+    """The model's own output columns: its constraints' errors."""
+
+    @staticmethod
+    def line_parameters(layout: str = "relative") -> list:
+        """The parameters the line declares beyond the masses, length and forces: none."""
+        return []
 
     def identity(self, function: ca.Function) -> str:
         """What determines ``function``, one the package's code makes from this model alone
@@ -235,6 +244,7 @@ class RigidTether:
              self.constraint_velocity / self.length_expr],
             names, [invariant.name for invariant in self.invariants],
         )
+        self.extra_columns = self.invariant_errors
         self.regime_expr = self.tension_expr  # slack where it falls through 0
         xp, xn = [self.x, self.params.symbol], ["x", "p"]
         self.to_satellites = ca.Function("to_satellites", xp, [satellites], xn, ["s"])

@@ -98,6 +98,11 @@ class Stepper:
         """Statistics of the last numerical step."""
         return self._integrator.stats()
 
+    @property
+    def times(self) -> np.ndarray:
+        """(K,) the normalised times j/K of its outputs."""
+        return np.asarray(self._grid)
+
     def __call__(self, x0: np.ndarray, p: np.ndarray, t0: float, h: float) -> np.ndarray:
         """State (n,) at t0 + h (s)."""
         return self.outputs(x0, p, t0, h)[-1]

@@ -63,38 +63,48 @@ within the transition (|x| < 1). A step longer than the transition can hold it b
 two stages, where the error estimate does not see it: on fig07 (a penumbra of ~8 s, steps
 of ~69 s) one step in 1500 was accepted with a local error 1e5 times the tolerance."""
 
-KINK_FRACTION = 1e-8
+KINK_FRACTION = 1e-12
 """How close to a force's kink (``kinks``) an accepted step may begin or end if it holds one,
 as a fraction of the step the error control asks for. Across a kink of the acceleration's
 slope the solution is not smooth, which the 8th-order error estimate does not see: on
 fig07, one step of 61 s across a table height of the Harris-Priester density was accepted
-with a local error 1e5 times the tolerance. The error of a step that holds a kink falls as
-the square of the shorter part on either side of it."""
+with a local error 1e5 times the tolerance. The error of a step that holds a kink falls with
+the shorter part on either side of it (a stage on the far side of the kink by d misses the
+slope's jump over d): on a ramp-driven oscillator the crossing adds 2e-14 at rtol 1e-14 with
+d = 1e-12 of the step, 2e-12 with 1e-8 (tests/test_runge_kutta.py)."""
+
+MAX_LANDINGS = 4
+"""Attempts to land on one kink before the step across it is taken as it is (the kink
+function's own round-off can hold the crossing's time to no better than ~1e-12 of a step)."""
+
+CROSSING_NEWTON_STEPS = 3
+"""Newton steps on a kink's cubic interpolant (from the linear root: each squares its error)."""
 
 
 def dop853_event(rhs: ca.Function, step_limit: ca.Function | None = None,
                  kinks: ca.Function | None = None) -> ca.Function:
     """The event of DOP853 attempts for ``rhs(t, y, p) -> dy/dt`` (y scaled to O(1)).
 
-    Carry (t, h, accepted, rejected, y, f(t, y), t_land); record payload (y_old, F_0..F_6) for
-    the steps that contain an output (see :mod:`tether_ocp.integrators.stepping`). Tolerance: each
+    Carry (t, h, accepted, rejected, y, f(t, y), t_land, landing tries); record payload
+    (y_old, F_0..F_6) for the steps that contain an output (see :mod:`tether_ocp.integrators.stepping`). Tolerance: each
     step's error estimate, scaled by rtol (1 + max(|y|, |y_new|)) per component, has
     RMS <= 1. ``step_limit(t, y, p)``, if given, is the longest step (s) allowed from
     (t, y): a step it shortens, like one shortened to end at t_end, keeps the longer
     step size for the next attempt unless the error asks for less. ``kinks(t, y, p)``, if
     given, are functions that change sign where the right-hand side's slope jumps: an
     attempt that crosses one further than :data:`KINK_FRACTION` of h from either end is
-    rejected and tried again to end just past the first crossing (linearly interpolated:
-    the carry's last entry is where the next step ends at the latest, t_end if no kink is
-    ahead); the step after it takes the step size h again.
+    rejected, and the steps after it end at the latest just past the first crossing
+    (linearly interpolated; the carry's last entry, t_end if no kink is ahead) until one
+    lands there; then the step size h is taken up again.
     """
     tab = Tableau.dop853()
     n = rhs.size1_in(1)
     # MX: the stages call rhs (generated once) instead of inlining 16 copies of it
-    c = ca.MX.sym("c", HEAD + 2 * n + 1)
+    c = ca.MX.sym("c", HEAD + 2 * n + 2)
     q = ca.MX.sym("q", 4 + rhs.size1_in(2))
     t, h, accepted, rejected = ca.vertsplit(c[:HEAD])
-    y, f0, land = c[HEAD:HEAD + n], c[HEAD + n:HEAD + 2 * n], c[HEAD + 2 * n]
+    y, f0 = c[HEAD:HEAD + n], c[HEAD + n:HEAD + 2 * n]
+    land, tries = c[HEAD + 2 * n], c[HEAD + 2 * n + 1]
     t_end, rtol, p = q[2], q[3], q[4:]
 
     allowed = h if step_limit is None else ca.fmin(h, step_limit(t, y, p))
@@ -118,18 +128,31 @@ def dop853_event(rhs: ca.Function, step_limit: ca.Function | None = None,
     # the longer h
     following = ca.if_else(ca.logic_and(accept, step < h), ca.fmax(h, step * factor),
                            step * factor)
-    next_land = t_end  # no kink ahead
+    # a kink ahead stays the latest end of the steps until one lands on it
+    next_land = ca.if_else(ca.logic_and(accept, clipped), t_end, land)
+    next_tries = ca.MX(0)
     if kinks is not None:
-        fraction = _first_crossing(kinks)(t, y, t_new, y_new, p)
-        across = step * ca.fmin(fraction, 1 - fraction) > KINK_FRACTION * h
-        next_land = ca.if_else(across, t + step * fraction + 0.5 * KINK_FRACTION * h, t_end)
+        fraction = _first_crossing(kinks)(t, y, f0, t_new, y_new, stages[-1], p)
+        # after MAX_LANDINGS tries the crossing is as close as its round-off lets it be:
+        # the step across it is taken (the tries count until a step is not cut short)
+        across = ca.logic_and(step * ca.fmin(fraction, 1 - fraction) > KINK_FRACTION * h,
+                              tries < MAX_LANDINGS)
+        next_tries = ca.if_else(across, tries + 1,
+                                ca.if_else(ca.logic_and(accept, ca.logic_not(clipped)), 0,
+                                           tries))
+        next_land = ca.if_else(across, t + step * fraction + 0.5 * KINK_FRACTION * h,
+                               next_land)
+        # across a kink the error estimate says nothing of the step that lands on it: the
+        # step size stays (if the estimate rejected the step, it shrinks as usual: a step
+        # that long may have made its end, and so the crossing, up)
         following = ca.if_else(ca.logic_and(across, accept), h, following)
         accept = ca.logic_and(accept, ca.logic_not(across))
     carry = ca.vertcat(
         ca.if_else(accept, t_new, t),
         following,
         accepted + accept, rejected + (1 - accept),
-        ca.if_else(accept, y_new, y), ca.if_else(accept, stages[-1], f0), next_land)
+        ca.if_else(accept, y_new, y), ca.if_else(accept, stages[-1], f0), next_land,
+        next_tries)
 
     k_in, y_end = ca.MX.sym("k", n, len(stages)), ca.MX.sym("y_new", n)
     extra = [k_in[:, j] for j in range(len(stages))]
@@ -157,14 +180,31 @@ def transition_step_limit(argument: ca.SX, rate: ca.SX) -> ca.SX:
 
 
 def _first_crossing(kinks: ca.Function) -> ca.Function:
-    """(t0, y0, t1, y1, p) -> the fraction of the way from (t0, y0) to (t1, y1) at which the
-    first of ``kinks`` changes sign, linearly interpolated (inf if none does)."""
+    """(t0, y0, f0, t1, y1, f1, p) -> the fraction of the way from (t0, y0) to (t1, y1) at
+    which the first of ``kinks`` changes sign (inf if none does), f0, f1 the state's rates
+    there: the root of each kink's cubic Hermite interpolant in time (its values and rates at
+    both ends; Newton's method from the linear interpolation's root). A kink function is
+    smooth where the right-hand side is not, so the cubic finds the crossing of a long step
+    to ~1e-3 of it where the line's own root found it to a few per cent."""
     n, k = kinks.size1_in(1), kinks.size1_in(2)
-    t0, t1, y0, y1, p = (ca.SX.sym(name, size) for name, size in
-                         (("t0", 1), ("t1", 1), ("y0", n), ("y1", n), ("p", k)))
+    t0, t1, y0, y1, f0, f1, p = (ca.SX.sym(name, size) for name, size in (
+        ("t0", 1), ("t1", 1), ("y0", n), ("y1", n), ("f0", n), ("f1", n), ("p", k)))
+    t, y, f = ca.SX.sym("t"), ca.SX.sym("y", n), ca.SX.sym("f", n)
+    g = kinks(t, y, p)
+    rate = ca.Function("kink_rate", [t, y, f, p], [ca.jtimes(g, y, f) + ca.jacobian(g, t)])
+    h = t1 - t0
     before, after = kinks(t0, y0, p), kinks(t1, y1, p)
-    fraction = ca.if_else(before * after < 0, before / (before - after), ca.inf)
-    return ca.Function("first_kink", [t0, y0, t1, y1, p], [ca.mmin(fraction)])
+    slope0, slope1 = h * rate(t0, y0, f0, p), h * rate(t1, y1, f1, p)
+    theta = before / (before - after)
+    for _ in range(CROSSING_NEWTON_STEPS):
+        a, b = 1 - theta, theta
+        value = (a * a * (1 + 2 * b) * before + b * b * (1 + 2 * a) * after
+                 + a * a * b * slope0 - b * b * a * slope1)
+        derivative = (6 * a * b * (after - before) + a * (a - 2 * b) * slope0
+                      + b * (b - 2 * a) * slope1)
+        theta = ca.fmin(ca.fmax(theta - value / derivative, 0.0), 1.0)
+    fraction = ca.if_else(before * after < 0, theta, ca.inf)
+    return ca.Function("first_kink", [t0, y0, f0, t1, y1, f1, p], [ca.mmin(fraction)])
 
 
 def _interpolant(n: int) -> ca.Function:
@@ -186,7 +226,7 @@ def dop853(loop: ca.Function | Path, rhs: ca.Function, max_attempts: int) -> One
     def start(t0, y0, p, rtol, t_end):
         f0 = np.asarray(rhs(t0, y0, p)).ravel()
         return np.concatenate(([t0, _initial_step(y0, f0, rtol, t_end - t0), 0, 0], y0, f0,
-                               [t_end]))
+                               [t_end, 0]))
 
     return OneStepIntegrator("dop853", loop, start, max_attempts)
 

@@ -1,0 +1,253 @@
+"""The elastic tether: a massless line that carries tension only, between the satellites.
+
+With unstretched length L(t), stretch s = l - L (l = |r2 - r1|), axial stiffness EA and
+damping ratio zeta (DESIGN.md "Tether models"):
+
+    k = EA / L,   c = 2 zeta sqrt(k m_red),   g = k s + c s',   T = max(0, g),
+
+m_red = m1 m2 / (m1 + m2). The tension pulls each satellite toward the other along the line;
+where g <= 0 the line is slack and the satellites fly free. Slack (g falling through 0) and
+retaut (g rising through 0) are the model's regime events; the run carries on through both.
+
+State (14): x = (r_cm, v_cm, u, w, s, s'), the line's direction u (a unit vector), its
+inertial rate w = u', and the stretch and its rate. d = (L + s) u: the static stretch is
+~1e-7 m on 10 m, and formed from |d| - L it would keep 8 of its 16 digits (noise an error
+controlled integrator chases); carried as a state it keeps all. With l = L + s and the
+forces' relative acceleration a (:meth:`~tether_ocp.dynamics.base.Pair.accelerations`,
+without cancellation), d'' = a - (T / m_red) u splits into the line and across it:
+
+    s'' = u.a - T / m_red + l |w|^2 - L'',
+    w'  = (a - (u.a) u - 2 l' w) / l - |w|^2 u,      l' = L' + s',
+
+which keep |u| = 1 and u.w = 0 (the model's invariants, whose drift measures the run).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import ClassVar
+
+import casadi as ca
+import numpy as np
+
+from tether_ocp.dynamics.base import (Invariant, Pair, Scaling, all_central, declarations,
+                                      time_derivative)
+from tether_ocp.dynamics.length import LengthProfile
+from tether_ocp.forces.base import Force
+from tether_ocp.libration import tether_vector
+from tether_ocp.parameters import Parameter, ParameterSet
+
+DIRECTION_DRIFT_LIMIT = 1e-4
+"""Largest drift of |u| from 1 before a run's tension and libration are flagged as
+unreliable (the rigid line's LENGTH_DRIFT_LIMIT, relative to L)."""
+
+
+class ElasticTether:
+    """The symbolic ODE of the pair joined by a tension-only spring-damper line.
+
+    Parameters
+    ----------
+    m1_kg, m2_kg : satellite masses (kg).
+    forces1, forces2 : forces acting on satellite 1 and 2 (summed).
+    length : the unstretched length profile L(t).
+    stiffness_N : the axial stiffness EA (N), > 0 (parameter ``stiffness_N``).
+    damping_ratio : zeta (-), >= 0 (parameter ``damping_ratio``), of the line's own mode.
+    initial_stretch_m : l(0) - L(0) (m, parameter ``initial_stretch_m``); None: the static
+        stretch T0 / k, T0 the rigid line's tension at the same initial state.
+    environment, core : as for :class:`~tether_ocp.dynamics.rigid.RigidTether`.
+
+    Attributes
+    ----------
+    t, x, z : time (s), the 14 states, no algebraic variable.
+    tension_expr : T = max(0, g) (N), a function of (t, x, p).
+    regime_expr : g (N): the line is slack where g <= 0.
+    stretch_expr : s (m).
+    """
+
+    name: ClassVar[str] = "elastic"
+    slack_is_terminal: ClassVar[bool] = False
+    layout = "elastic"
+    invariants = (
+        Invariant("direction_error", "1", DIRECTION_DRIFT_LIMIT,
+                  "the line's direction |u| - 1"),
+        Invariant("orthogonality_error_s", "s-1", float("inf"), "u.w"),
+    )
+    columns = (("stretch_m", "m"),)
+    """The model's own output columns: the stretch l - L."""
+
+    def __init__(
+        self,
+        m1_kg: float,
+        m2_kg: float,
+        forces1: Sequence[Force],
+        forces2: Sequence[Force],
+        length: LengthProfile,
+        stiffness_N: float,
+        damping_ratio: float = 0.0,
+        initial_stretch_m: float | None = None,
+        *,
+        environment: Sequence = (),
+        core: ca.Function | None = None,
+    ):
+        self.forces1, self.forces2 = tuple(forces1), tuple(forces2)
+        self._static_stretch = initial_stretch_m is None
+        line = self.line_parameters(stiffness_N, damping_ratio, initial_stretch_m)
+        self.params = ParameterSet(*declarations(m1_kg, m2_kg, self.forces1, self.forces2,
+                                                 length, environment, line))
+        self.t, self.x, self.z = ca.SX.sym("t"), ca.SX.sym("x", 14), ca.SX.sym("z", 0)
+        self.central_forces_only = all_central((*self.forces1, *self.forces2))
+        self.conservative_line = float(damping_ratio) == 0.0
+        self.core = self._build_core(length) if core is None else core
+        self.structure_key: str | None = None
+        self._derive()
+
+    @staticmethod
+    def line_parameters(stiffness_N: float, damping_ratio: float = 0.0,
+                        initial_stretch_m: float | None = None) -> list[Parameter]:
+        """The parameters the line declares (after the forces'): ``stiffness_N``,
+        ``damping_ratio`` and, if given, ``initial_stretch_m``."""
+        line = [Parameter("stiffness_N", float(stiffness_N), "N", "axial stiffness EA"),
+                Parameter("damping_ratio", float(damping_ratio), "-",
+                          "damping ratio of the line's own mode")]
+        if initial_stretch_m is not None:
+            line.append(Parameter("initial_stretch_m", float(initial_stretch_m), "m",
+                                  "l(0) - L(0)"))
+        return line
+
+    def identity(self, function: ca.Function) -> str:
+        """As :meth:`tether_ocp.dynamics.rigid.RigidTether.identity`."""
+        if self.structure_key is None:
+            return function.serialize()
+        return f"model {self.structure_key}: {function.name()}"
+
+    def central_equations(self) -> tuple[ca.SX, ca.SX, ca.SX]:
+        """(xdot, alg, ode) of the central-gravity twin (the line included): the SUNDIALS
+        integrators' Newton matrix."""
+        return self._central, ca.SX(0, 1), self._central
+
+    def state_scales(self, x0: np.ndarray, p: np.ndarray) -> Scaling:
+        """|r| and |v| for the centre of mass; 1 for u and max(n, |w|) for w (n the orbit
+        rate); for the stretch the static stretch T_ref / k and for its rate that times the
+        line's frequency sqrt(k / m_red), T_ref the larger of the rigid line's tension at x0
+        and its gravity-gradient equilibrium 3 n^2 L m_red."""
+        x0 = np.asarray(x0, dtype=float).ravel()
+        r_cm, v_cm, w = x0[0:3], x0[3:6], x0[9:12]
+        orbit_rate = np.linalg.norm(np.cross(r_cm, v_cm)) / np.dot(r_cm, r_cm)
+        rate = max(orbit_rate, np.linalg.norm(w))
+        length, _ = (float(v) for v in self.length(0.0, p))
+        values = dict(zip(self.params.names, np.asarray(p, dtype=float)))
+        m1, m2 = values["m1_kg"], values["m2_kg"]
+        m_red = m1 * m2 / (m1 + m2)
+        k = values["stiffness_N"] / length
+        tension = max(abs(float(self.static_tension(0.0, x0, p))),
+                      3 * orbit_rate**2 * length * m_red)
+        stretch = tension / k
+        blocks = (np.linalg.norm(r_cm), np.linalg.norm(v_cm), 1.0, rate)
+        states = np.concatenate([np.repeat(blocks, 3), [stretch, stretch * np.sqrt(k / m_red)]])
+        return Scaling(states, states, tension, 1.0, length, length * rate)
+
+    def regime_period_s(self, p: np.ndarray) -> float:
+        """The period of the line's longitudinal mode 2 pi sqrt(m_red / k) at L(0), s: the
+        time scale on which it can go slack and snap taut again."""
+        values = dict(zip(self.params.names, np.asarray(p, dtype=float)))
+        m1, m2 = values["m1_kg"], values["m2_kg"]
+        k = values["stiffness_N"] / float(self.length(0.0, p)[0])
+        return 2 * np.pi * np.sqrt(m1 * m2 / (m1 + m2) / k)
+
+    def initial_state(self, r_cm, v_cm, a_cm, libration, p):
+        """The line along the libration's direction e with its rate (rad, rad/s), stretched
+        by ``initial_stretch_m`` or the static stretch T0 / k, its stretch rate 0
+        (l'(0) = L'(0)); numbers or symbols."""
+        length, length_rate = self.length(0.0, p)
+
+        def state(stretch):
+            d, d_dot = tether_vector(r_cm, v_cm, a_cm, length + stretch, length_rate,
+                                     *libration)
+            u = d / (length + stretch)
+            w = (d_dot - length_rate * u) / (length + stretch)
+            return ca.vertcat(r_cm, v_cm, u, w, stretch, 0.0)
+
+        if not self._static_stretch:
+            return state(p[self.params.names.index("initial_stretch_m")])
+        stiffness = p[self.params.names.index("stiffness_N")] / length
+        return state(self.static_tension(0.0, state(0.0), p) / stiffness)
+
+    # ----------------------------------------------------------------- helpers
+    def _build_core(self, length: LengthProfile) -> ca.Function:
+        t, x, p = self.t, self.x, self.params.symbols
+        m1, m2 = p["m1_kg"], p["m2_kg"]
+        m = m1 + m2
+        m_red = m1 * m2 / m
+        length_expr = length.length(t, p)
+        length_rate = ca.jacobian(length_expr, t)
+        length_accel = ca.jacobian(length_rate, t)
+        r_cm, v_cm, u, w, s, s_dot = x[0:3], x[3:6], x[6:9], x[9:12], x[12], x[13]
+        line = length_expr + s
+        line_rate = length_rate + s_dot
+        pair = Pair.from_relative(r_cm, v_cm, line * u, line_rate * u + line * w, m1, m2,
+                                  self.forces1, self.forces2)
+        stiffness = p["stiffness_N"] / length_expr
+        damping = 2 * p["damping_ratio"] * ca.sqrt(stiffness * m_red)
+        regime = stiffness * s + damping * s_dot
+        tension = ca.fmax(regime, 0.0)
+        gm1, rest1, gm2, rest2 = pair.split(t, p)
+        zero = ca.SX.zeros(3)
+
+        def xdot(rest1, rest2, tension):
+            _, _, relative, a_cm = pair.accelerations(gm1, gm2, rest1, rest2, True)
+            along = ca.dot(u, relative)
+            spin = ca.dot(w, w)
+            return ca.vertcat(
+                v_cm, a_cm, w,
+                (relative - along * u - 2 * line_rate * w) / line - spin * u,
+                s_dot, along - tension / m_red + line * spin - length_accel), a_cm
+
+        ode, a_cm = xdot(rest1, rest2, tension)
+        central = xdot(zero, zero, tension)[0]
+        static = m_red * (ca.dot(u, pair.accelerations(gm1, gm2, rest1, rest2, True)[2])
+                          + line * ca.dot(w, w) - length_accel)
+        potential = pair.potential(t, p)
+        energy = ca.SX(0, 1)
+        if potential is not None and not ca.depends_on(length_expr, t) and self.conservative_line:
+            energy = (0.5 * m * ca.dot(pair.v_cm, pair.v_cm)
+                      + 0.5 * m_red * ca.dot(pair.d_dot, pair.d_dot) + potential
+                      + 0.5 * stiffness * ca.fmax(s, 0.0) ** 2)
+        transition = pair.transitions(t, p)
+        transition_rate = time_derivative(transition, t, x, ode)
+        kinks = ca.vertcat(pair.kinks(t, p), regime)  # the line's own kink: slack
+        return ca.Function(
+            "elastic_tether", [t, x, self.params.symbol],
+            [ode, tension, regime, static, a_cm, length_expr, length_rate,
+             ca.vertcat(pair.r1, pair.v1, pair.r2, pair.v2),
+             ca.vertcat(pair.r_cm, pair.v_cm, pair.d, pair.d_dot), central,
+             ca.vertcat(ca.norm_2(u) - 1, ca.dot(u, w)), energy, transition,
+             transition_rate, kinks],
+            ["t", "x", "p"],
+            ["ode", "T", "g", "static_T", "a_cm", "L", "Ldot", "satellites", "relative",
+             "central_ode", "invariants", "energy", "transition", "transition_rate", "kinks"])
+
+    def _derive(self) -> None:
+        t, x, p = self.t, self.x, self.params.symbol
+        (self.ode_expr, self.tension_expr, self.regime_expr, static, a_cm, self.length_expr,
+         length_rate, satellites, relative, self._central, invariants, energy,
+         self.transition_expr, self.transition_rate_expr, self.kinks_expr) = self.core(t, x, p)
+        self.xdot, self.alg = self.ode_expr, ca.SX(0, 1)
+        self.stretch_expr = x[12]
+        tp, names = [t, x, p], ["t", "x", "p"]
+        self.tension = ca.Function("tension", tp, [self.tension_expr], names, ["T"])
+        self.ode = ca.Function("ode", tp, [self.ode_expr], names, ["xdot"])
+        self.regime = ca.Function("regime", tp, [self.regime_expr], names, ["g"])
+        self.static_tension = ca.Function("static_tension", tp, [static], names, ["T"])
+        self.length = ca.Function("length", [t, p], [self.length_expr, length_rate],
+                                  ["t", "p"], ["L", "Ldot"])
+        self.invariant_errors = ca.Function("invariant_errors", tp, ca.vertsplit(invariants),
+                                            names, [i.name for i in self.invariants])
+        self.extra_columns = ca.Function("extra_columns", tp, [x[12]], names,
+                                         [name for name, _ in self.columns])
+        xp, xn = [x, p], ["x", "p"]
+        self.to_satellites = ca.Function("to_satellites", xp, [satellites], xn, ["s"])
+        self.to_relative = ca.Function("to_relative", xp, [relative], xn, ["y"])
+        self.cm_acceleration = ca.Function("cm_acceleration", tp, [a_cm], names, ["a_cm"])
+        self.conservative = energy.numel() > 0
+        self.energy = (ca.Function("energy", tp, [energy], names, ["E"])
+                       if self.conservative else None)

@@ -1,0 +1,145 @@
+"""Regime events of a tether that carries on through slack: where the line goes slack and where
+it snaps taut again.
+
+The line's regime function g (T = max(0, g); :attr:`TetherDynamics.regime_expr`) is
+sampled between the outputs at :data:`SAMPLES_PER_PERIOD` points per period of the line's
+own longitudinal mode (or at the outputs, if they are closer), on one restarted
+integration per output interval. Where g changes sign between two samples, the crossing is
+located to :data:`EVENT_TIME_TOL_S` by Brent's method on integrations restarted from the
+sample before it (the package's own root finding: CasADi 3.8's IDAS misses roots,
+casadi issue #4393), and the integration restarts from the event, on the side of the new
+regime. A slack or taut phase shorter than the samples' spacing, a quarter of the line's
+half period, can pass unseen; a snap's taut phase lasts half a period.
+
+The samples are kept (their tension, and the states they were integrated from) for the
+extremes of the continuous tension (:func:`tether_ocp.tension.tension_extreme`): a snap's
+peak lies between outputs.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from tether_ocp.tension import TensionSamples
+
+EVENT_TIME_TOL_S = 1e-9
+"""How closely (s) the time of a slack or retaut event is located."""
+
+SAMPLES_PER_PERIOD = 8
+"""Samples of the regime function per period of the line's longitudinal mode."""
+
+
+@dataclass(frozen=True)
+class Event:
+    """A change of regime: ``kind`` ``"slack"`` (g fell through 0) or ``"retaut"`` (rose),
+    at ``t_s`` (s), the state there ``state``."""
+
+    t_s: float
+    kind: str
+    state: np.ndarray
+
+
+@dataclass
+class EventRun:
+    """A propagation through the line's regimes.
+
+    states : (len(grid), n) the states at the outputs.
+    events : the slack and retaut events, in time order.
+    samples : the tension at every sample and event, with the states they were reached from.
+    steps : integrator steps in all.
+    """
+
+    states: np.ndarray
+    events: list[Event]
+    samples: TensionSamples
+    steps: int
+
+
+def scan_count(period_s: float, output_step_s: float) -> int:
+    """Samples per output interval: :data:`SAMPLES_PER_PERIOD` per longitudinal period
+    (``period_s``, s), at least one."""
+    return max(1, math.ceil(SAMPLES_PER_PERIOD * output_step_s / period_s))
+
+
+def propagate_through_events(regime: Callable, tension: Callable, scan, step,
+                             grid: np.ndarray, x0: np.ndarray, p: np.ndarray) -> EventRun:
+    """Integrate x0 over the output ``grid``, locating every slack and retaut event on the way.
+
+    Parameters
+    ----------
+    regime, tension : (t (1, m), states (n, m), p) -> (1, m): g and T of states.
+    scan : a Stepper with K outputs (the samples of an interval: :func:`scan_count`).
+    step : a Stepper with one output (the root finding, the restarts).
+    grid : the output times (s); x0 (n,) at grid[0]; p the parameters.
+    """
+    from scipy.optimize import brentq  # 0.2-0.45 s to import: only for a line with events
+
+    t, x = float(grid[0]), np.asarray(x0, dtype=float)
+    taut = float(regime(t, x, p)) > 0
+    states, events, steps = [x], [], 0
+    times, values, origin = [t], [float(tension(t, x, p))], [0]
+    origin_times, origin_states = [t], [x]
+
+    for t_next in grid[1:]:
+        while True:
+            h = float(t_next) - t
+            sub_t = t + h * scan.times
+            sub_x = scan.outputs(x, p, t, h)
+            steps += int(scan.stats.get("nsteps", 0))
+            g = np.asarray(regime(sub_t[None, :], sub_x.T, p)).ravel()
+            crossed = np.flatnonzero((g > 0) != taut)
+            if crossed.size == 0:
+                _keep(times, values, origin, sub_t, tension(sub_t[None, :], sub_x.T, p),
+                      len(origin_times) - 1)
+                t, x = float(t_next), sub_x[-1]
+                break
+            j = int(crossed[0])
+            before_t, before_x = (t, x) if j == 0 else (float(sub_t[j - 1]), sub_x[j - 1])
+            _keep(times, values, origin, sub_t[:j],
+                  tension(sub_t[None, :j], sub_x[:j].T, p) if j else np.zeros((1, 0)),
+                  len(origin_times) - 1)
+
+            def g_after(dt: float) -> float:
+                return float(regime(before_t + dt, step(before_x, p, before_t, dt), p))
+
+            span = float(sub_t[j]) - before_t
+            dt = brentq(g_after, 0.0, span, xtol=EVENT_TIME_TOL_S / 2, rtol=4 * np.finfo(float).eps)
+            while (g_after(dt) > 0) == taut and dt < span:  # to the new regime's side
+                dt = min(dt + EVENT_TIME_TOL_S / 2, span)
+            t, x = before_t + dt, np.asarray(step(before_x, p, before_t, dt))
+            taut = not taut
+            events.append(Event(t, "retaut" if taut else "slack", x))
+            origin_times.append(t)
+            origin_states.append(x)
+            times.append(t)
+            values.append(float(tension(t, x, p)))
+            origin.append(len(origin_times) - 1)
+        states.append(x)
+        origin_times.append(t)
+        origin_states.append(x)
+    samples = TensionSamples(np.asarray(times), np.asarray(values), np.asarray(origin_times),
+                             np.vstack(origin_states), np.asarray(origin, dtype=int))
+    return EventRun(np.vstack(states), events, samples, steps)
+
+
+def _keep(times: list, values: list, origin: list, sub_t: np.ndarray, tension,
+          start: int) -> None:
+    """Append samples (their times, tension and origin index) to the run's lists."""
+    times.extend(float(v) for v in sub_t)
+    values.extend(float(v) for v in np.asarray(tension).ravel())
+    origin.extend([start] * len(sub_t))
+
+
+def slack_intervals(events: list[Event], t_end: float) -> list[list[float | None]]:
+    """[start, end] of each slack phase (end None if still slack at ``t_end``)."""
+    intervals = []
+    for event in events:
+        if event.kind == "slack":
+            intervals.append([event.t_s, None])
+        elif intervals and intervals[-1][1] is None:
+            intervals[-1][1] = event.t_s
+    return intervals
