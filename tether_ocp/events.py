@@ -4,11 +4,12 @@ it snaps taut again.
 The line's regime function g (T = max(0, g); :attr:`TetherDynamics.regime_expr`) is
 sampled between the outputs at :data:`SAMPLES_PER_PERIOD` points per period of the line's
 own longitudinal mode (or at the outputs, if they are closer), on one restarted
-integration per output interval. Where g changes sign between two samples, the crossing is
-located to :data:`EVENT_TIME_TOL_S` by Brent's method on integrations restarted from the
-sample before it (the package's own root finding: CasADi 3.8's IDAS misses roots,
-casadi issue #4393), and the integration restarts from the event, on the side of the new
-regime. A slack or taut phase shorter than the samples' spacing, a quarter of the line's
+integration per output interval. Each regime is integrated with its own smooth equations
+(the regime is a state of the model's), so that g continues smoothly past its zero. Where
+g changes sign between two samples, the crossing is located to :data:`EVENT_TIME_TOL_S` by
+Brent's method on integrations restarted from the sample before it (the package's own root
+finding: CasADi 3.8's IDAS misses roots, casadi issue #4393), and the integration restarts
+from the event, just on the new regime's side of it, in the new regime. A slack or taut phase shorter than the samples' spacing, a quarter of the line's
 half period, can pass unseen; a snap's taut phase lasts half a period.
 
 The samples are kept (their tension, and the states they were integrated from) for the
@@ -21,10 +22,14 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from tether_ocp.tension import TensionSamples
+
+if TYPE_CHECKING:
+    from tether_ocp.dynamics.base import TetherDynamics
 
 EVENT_TIME_TOL_S = 1e-9
 """How closely (s) the time of a slack or retaut event is located."""
@@ -65,21 +70,25 @@ def scan_count(period_s: float, output_step_s: float) -> int:
     return max(1, math.ceil(SAMPLES_PER_PERIOD * output_step_s / period_s))
 
 
-def propagate_through_events(regime: Callable, tension: Callable, scan, step,
+def propagate_through_events(model: "TetherDynamics", tension: Callable, scan, step,
                              grid: np.ndarray, x0: np.ndarray, p: np.ndarray) -> EventRun:
     """Integrate x0 over the output ``grid``, locating every slack and retaut event on the way.
 
     Parameters
     ----------
-    regime, tension : (t (1, m), states (n, m), p) -> (1, m): g and T of states.
+    model : the tether model: its ``regime`` g and ``in_regime`` (the state switched at an
+        event; x0 starts in the regime the sign of g gives).
+    tension : (t (1, m), states (n, m), p) -> (1, m): T of states (compiled).
     scan : a Stepper with K outputs (the samples of an interval: :func:`scan_count`).
     step : a Stepper with one output (the root finding, the restarts).
     grid : the output times (s); x0 (n,) at grid[0]; p the parameters.
     """
     from scipy.optimize import brentq  # 0.2-0.45 s to import: only for a line with events
 
-    t, x = float(grid[0]), np.asarray(x0, dtype=float)
-    taut = float(regime(t, x, p)) > 0
+    regime = model.regime
+    t = float(grid[0])
+    taut = float(regime(t, x0, p)) > 0
+    x = model.in_regime(x0, taut)
     states, events, steps = [x], [], 0
     times, values, origin = [t], [float(tension(t, x, p))], [0]
     origin_times, origin_states = [t], [x]
@@ -110,8 +119,8 @@ def propagate_through_events(regime: Callable, tension: Callable, scan, step,
             dt = brentq(g_after, 0.0, span, xtol=EVENT_TIME_TOL_S / 2, rtol=4 * np.finfo(float).eps)
             while (g_after(dt) > 0) == taut and dt < span:  # to the new regime's side
                 dt = min(dt + EVENT_TIME_TOL_S / 2, span)
-            t, x = before_t + dt, np.asarray(step(before_x, p, before_t, dt))
             taut = not taut
+            t, x = before_t + dt, model.in_regime(step(before_x, p, before_t, dt), taut)
             events.append(Event(t, "retaut" if taut else "slack", x))
             origin_times.append(t)
             origin_states.append(x)

@@ -292,7 +292,7 @@ class Propagator:
         start = time.perf_counter()
         if not model.slack_is_terminal:
             through = propagate_through_events(
-                model.regime, compiled_tension(model)[0], self._scan.with_scaling(scaling),
+                model, compiled_tension(model)[0], self._scan.with_scaling(scaling),
                 stepper, grid, x0, p)
             slack = next((e.t_s for e in through.events if e.kind == "slack"), None)
             return Propagated(grid, through.states, tension_series(model, grid, through.states, p),

@@ -31,6 +31,11 @@ MINIMUM_TIME_TOL_S = 1e-4
 """Accuracy (s) of the time of the minimum; the tension is quadratic there, so its value
 is far more accurate (1e-9 relative for a tether spinning at 0.05 rad/s)."""
 
+PEAK_TIME_TOL_S = 1e-6
+"""Accuracy (s) of the time of the maximum: a snap's peak lasts a fraction of the line's
+period (0.27 s for 0.5 mm Dyneema on 10 m), its curvature T omega^2, so that its value is
+good to ~1e-10 relative."""
+
 _FLAT = 1e-12
 """Relative size of tension differences that are round-off: a bracket whose lowest
 possible value is not lower than the best by more than this is not refined."""
@@ -134,7 +139,8 @@ def tension_extreme(model: "TetherDynamics", p: np.ndarray, samples: TensionSamp
     for k, lowest in sorted(_brackets(values), key=lambda bracket: bracket[1]):
         if lowest >= sign * best.tension_N - flat:
             continue
-        refined = _refine(model, p, samples, advance, k, sign)
+        refined = _refine(model, p, samples, advance, k, sign,
+                          PEAK_TIME_TOL_S if largest else MINIMUM_TIME_TOL_S)
         if sign * refined.tension_N < sign * best.tension_N:
             best = refined
     return best
@@ -169,7 +175,8 @@ def _brackets(samples: np.ndarray) -> list[tuple[int, float]]:
     return found
 
 
-def _refine(model, p, samples: TensionSamples, advance, k: int, sign: float) -> TensionMinimum:
+def _refine(model, p, samples: TensionSamples, advance, k: int, sign: float,
+            tolerance_s: float) -> TensionMinimum:
     """Bounded Brent minimisation of sign T(t) on [t_(k-1), t_(k+1)] (clipped to the span),
     integrating from the origin of sample k - 1."""
     n = samples.times.size
@@ -181,7 +188,7 @@ def _refine(model, p, samples: TensionSamples, advance, k: int, sign: float) -> 
     def tension_at(t: float) -> float:
         return sign * float(model.tension(t, advance(x0, p, t0, t - t0), p))
 
-    t_min, value = _bounded_minimum(tension_at, start, end, MINIMUM_TIME_TOL_S)
+    t_min, value = _bounded_minimum(tension_at, start, end, tolerance_s)
     return TensionMinimum(t_min, sign * value, np.asarray(advance(x0, p, t0, t_min - t0)),
                           origin)
 

@@ -71,6 +71,8 @@ class TetherDynamics(Protocol):
         elastic line, whose slack and retaut are ordinary events of ``regime_expr``).
     regime_expr : the function of (t, x, p) whose sign changes are the regime events
         (slack where it falls through 0, retaut where it rises), None if the model has none.
+        A model that carries on through them holds its regime in its state:
+        ``in_regime(x, taut)`` is x switched to the regime taut or slack.
     central_forces_only, conservative : whether angular momentum and energy are conserved.
     structure_key : the key of :attr:`core` in the model cache, or None.
     core : the model as one Function, from which everything else is derived (saved in and

@@ -9,8 +9,14 @@ m_red = m1 m2 / (m1 + m2). The tension pulls each satellite toward the other alo
 where g <= 0 the line is slack and the satellites fly free. Slack (g falling through 0) and
 retaut (g rising through 0) are the model's regime events; the run carries on through both.
 
-State (14): x = (r_cm, v_cm, u, w, s, s'), the line's direction u (a unit vector), its
-inertial rate w = u', and the stretch and its rate. d = (L + s) u: the static stretch is
+The regime is a state of its own, q (1 taut, 0 slack, constant between events), and each
+regime's equations are smooth: taut, the line pulls with g of either sign; slack, not at
+all. The events (tether_ocp.events) switch q where g changes sign. With max(0, g) in the
+equations instead, a step ending within its stages' prediction error of the kink evaluates
+a stage on the wrong side: at rtol 1e-14 a snap's rebound speed came out 4e-12 wrong.
+
+State (15): x = (r_cm, v_cm, u, w, s, s', q), the line's direction u (a unit vector), its
+inertial rate w = u', the stretch and its rate, and the regime. d = (L + s) u: the static stretch is
 ~1e-7 m on 10 m, and formed from |d| - L it would keep 8 of its 16 digits (noise an error
 controlled integrator chases); carried as a state it keeps all. With l = L + s and the
 forces' relative acceleration a (:meth:`~tether_ocp.dynamics.base.Pair.accelerations`,
@@ -58,8 +64,8 @@ class ElasticTether:
 
     Attributes
     ----------
-    t, x, z : time (s), the 14 states, no algebraic variable.
-    tension_expr : T = max(0, g) (N), a function of (t, x, p).
+    t, x, z : time (s), the 15 states, no algebraic variable.
+    tension_expr : T = q max(0, g) (N), a function of (t, x, p).
     regime_expr : g (N): the line is slack where g <= 0.
     stretch_expr : s (m).
     """
@@ -94,7 +100,7 @@ class ElasticTether:
         line = self.line_parameters(stiffness_N, damping_ratio, initial_stretch_m)
         self.params = ParameterSet(*declarations(m1_kg, m2_kg, self.forces1, self.forces2,
                                                  length, environment, line))
-        self.t, self.x, self.z = ca.SX.sym("t"), ca.SX.sym("x", 14), ca.SX.sym("z", 0)
+        self.t, self.x, self.z = ca.SX.sym("t"), ca.SX.sym("x", 15), ca.SX.sym("z", 0)
         self.central_forces_only = all_central((*self.forces1, *self.forces2))
         self.conservative_line = float(damping_ratio) == 0.0
         self.core = self._build_core(length) if core is None else core
@@ -126,25 +132,40 @@ class ElasticTether:
         return self._central, ca.SX(0, 1), self._central
 
     def state_scales(self, x0: np.ndarray, p: np.ndarray) -> Scaling:
-        """|r| and |v| for the centre of mass; 1 for u and max(n, |w|) for w (n the orbit
-        rate); for the stretch the static stretch T_ref / k and for its rate that times the
-        line's frequency sqrt(k / m_red), T_ref the larger of the rigid line's tension at x0
-        and its gravity-gradient equilibrium 3 n^2 L m_red."""
+        """|r| and |v| for the centre of mass (at least l and |d'|: a pair in free space);
+        1 for u and the regime; for w the largest of the orbit rate n, |w| and |l'| / l; for the stretch
+        T_ref / k and for its rate that times the line's frequency omega = sqrt(k / m_red),
+        or |s'| if larger. T_ref is the largest of the rigid line's tension at x0, its
+        gravity-gradient equilibrium 3 n^2 L m_red, the initial stretch's k |s| and a snap's
+        peak |s'| sqrt(k m_red)."""
         x0 = np.asarray(x0, dtype=float).ravel()
-        r_cm, v_cm, w = x0[0:3], x0[3:6], x0[9:12]
-        orbit_rate = np.linalg.norm(np.cross(r_cm, v_cm)) / np.dot(r_cm, r_cm)
-        rate = max(orbit_rate, np.linalg.norm(w))
-        length, _ = (float(v) for v in self.length(0.0, p))
+        r_cm, v_cm, w, s, s_dot = x0[0:3], x0[3:6], x0[9:12], x0[12], x0[13]
+        length, length_rate = (float(v) for v in self.length(0.0, p))
+        line, line_rate = length + s, length_rate + s_dot
+        d_dot = np.linalg.norm(np.asarray(self.to_relative(x0, p)).ravel()[9:12])
+        orbit_rate = (np.linalg.norm(np.cross(r_cm, v_cm)) / np.dot(r_cm, r_cm)
+                      if np.any(v_cm) else 0.0)
         values = dict(zip(self.params.names, np.asarray(p, dtype=float)))
         m1, m2 = values["m1_kg"], values["m2_kg"]
         m_red = m1 * m2 / (m1 + m2)
         k = values["stiffness_N"] / length
+        omega = np.sqrt(k / m_red)
         tension = max(abs(float(self.static_tension(0.0, x0, p))),
-                      3 * orbit_rate**2 * length * m_red)
+                      3 * orbit_rate**2 * length * m_red, k * abs(s),
+                      abs(s_dot) * np.sqrt(k * m_red))
+        rate = max(orbit_rate, np.linalg.norm(w), abs(line_rate) / line)
         stretch = tension / k
-        blocks = (np.linalg.norm(r_cm), np.linalg.norm(v_cm), 1.0, rate)
-        states = np.concatenate([np.repeat(blocks, 3), [stretch, stretch * np.sqrt(k / m_red)]])
+        blocks = (max(np.linalg.norm(r_cm), line), max(np.linalg.norm(v_cm), d_dot), 1.0, rate)
+        states = np.concatenate([np.repeat(blocks, 3),
+                                 [stretch, max(stretch * omega, abs(s_dot)), 1.0]])
         return Scaling(states, states, tension, 1.0, length, length * rate)
+
+    @staticmethod
+    def in_regime(x: np.ndarray, taut: bool) -> np.ndarray:
+        """The state x (15,) with its regime set: taut (the line pulls) or slack."""
+        x = np.array(x, dtype=float)
+        x[14] = 1.0 if taut else 0.0
+        return x
 
     def regime_period_s(self, p: np.ndarray) -> float:
         """The period of the line's longitudinal mode 2 pi sqrt(m_red / k) at L(0), s: the
@@ -157,7 +178,7 @@ class ElasticTether:
     def initial_state(self, r_cm, v_cm, a_cm, libration, p):
         """The line along the libration's direction e with its rate (rad, rad/s), stretched
         by ``initial_stretch_m`` or the static stretch T0 / k, its stretch rate 0
-        (l'(0) = L'(0)); numbers or symbols."""
+        (l'(0) = L'(0)), taut if stretched; numbers or symbols."""
         length, length_rate = self.length(0.0, p)
 
         def state(stretch):
@@ -165,7 +186,7 @@ class ElasticTether:
                                      *libration)
             u = d / (length + stretch)
             w = (d_dot - length_rate * u) / (length + stretch)
-            return ca.vertcat(r_cm, v_cm, u, w, stretch, 0.0)
+            return ca.vertcat(r_cm, v_cm, u, w, stretch, 0.0, ca.if_else(stretch > 0, 1.0, 0.0))
 
         if not self._static_stretch:
             return state(p[self.params.names.index("initial_stretch_m")])
@@ -181,7 +202,8 @@ class ElasticTether:
         length_expr = length.length(t, p)
         length_rate = ca.jacobian(length_expr, t)
         length_accel = ca.jacobian(length_rate, t)
-        r_cm, v_cm, u, w, s, s_dot = x[0:3], x[3:6], x[6:9], x[9:12], x[12], x[13]
+        r_cm, v_cm, u, w, s, s_dot, taut = (x[0:3], x[3:6], x[6:9], x[9:12], x[12], x[13],
+                                            x[14])
         line = length_expr + s
         line_rate = length_rate + s_dot
         pair = Pair.from_relative(r_cm, v_cm, line * u, line_rate * u + line * w, m1, m2,
@@ -189,21 +211,22 @@ class ElasticTether:
         stiffness = p["stiffness_N"] / length_expr
         damping = 2 * p["damping_ratio"] * ca.sqrt(stiffness * m_red)
         regime = stiffness * s + damping * s_dot
-        tension = ca.fmax(regime, 0.0)
+        pull = taut * regime  # the regime's own, smooth, force law
+        tension = taut * ca.fmax(regime, 0.0)
         gm1, rest1, gm2, rest2 = pair.split(t, p)
         zero = ca.SX.zeros(3)
 
-        def xdot(rest1, rest2, tension):
+        def xdot(rest1, rest2, pull):
             _, _, relative, a_cm = pair.accelerations(gm1, gm2, rest1, rest2, True)
             along = ca.dot(u, relative)
             spin = ca.dot(w, w)
             return ca.vertcat(
                 v_cm, a_cm, w,
                 (relative - along * u - 2 * line_rate * w) / line - spin * u,
-                s_dot, along - tension / m_red + line * spin - length_accel), a_cm
+                s_dot, along - pull / m_red + line * spin - length_accel, 0.0), a_cm
 
-        ode, a_cm = xdot(rest1, rest2, tension)
-        central = xdot(zero, zero, tension)[0]
+        ode, a_cm = xdot(rest1, rest2, pull)
+        central = xdot(zero, zero, pull)[0]
         static = m_red * (ca.dot(u, pair.accelerations(gm1, gm2, rest1, rest2, True)[2])
                           + line * ca.dot(w, w) - length_accel)
         potential = pair.potential(t, p)
@@ -211,10 +234,10 @@ class ElasticTether:
         if potential is not None and not ca.depends_on(length_expr, t) and self.conservative_line:
             energy = (0.5 * m * ca.dot(pair.v_cm, pair.v_cm)
                       + 0.5 * m_red * ca.dot(pair.d_dot, pair.d_dot) + potential
-                      + 0.5 * stiffness * ca.fmax(s, 0.0) ** 2)
+                      + 0.5 * taut * stiffness * s**2)
         transition = pair.transitions(t, p)
         transition_rate = time_derivative(transition, t, x, ode)
-        kinks = ca.vertcat(pair.kinks(t, p), regime)  # the line's own kink: slack
+        kinks = pair.kinks(t, p)
         return ca.Function(
             "elastic_tether", [t, x, self.params.symbol],
             [ode, tension, regime, static, a_cm, length_expr, length_rate,
