@@ -17,12 +17,9 @@ import casadi as ca
 import numpy as np
 
 from tether_ocp.correction import StateCorrection
-from tether_ocp.environment.atmosphere import atmosphere_model
 from tether_ocp.environment.earth_orientation import EarthOrientation
 from tether_ocp.environment.ephemeris import Ephemeris
-from tether_ocp.forces import (Drag, Geopotential, PointMassGravity, SolarRadiationPressure,
-                               ThirdBodyGravity)
-from tether_ocp.environment.gravity_models import load_gravity_model
+from tether_ocp.forces.registry import Body, Surroundings, forces_on
 from tether_ocp.integrators.compiled import BuildInfo, all_cached
 from tether_ocp.dynamics.base import Scaling
 from tether_ocp.integrators.base import IntegratorSettings, UnsupportedModelError
@@ -31,14 +28,14 @@ from tether_ocp.integrators.integration import (GridIntegrator, Stepper, auto_me
 from tether_ocp.integrators.registry import AUTO
 from tether_ocp.dynamics.length import ConstantLength, LengthProfile
 from tether_ocp.dynamics.base import TetherDynamics, declarations
-from tether_ocp.dynamics.elastic import ElasticTether
 from tether_ocp.dynamics.registry import MODELS
 from tether_ocp.model_cache import cached_model, structure_key
 from tether_ocp.orbit import elements_to_state
 from tether_ocp.scenario import VALID_ON_SLACK, Scenario, ScenarioError
 from tether_ocp.environment.timescales import Epoch
 from tether_ocp.events import Event, propagate_through_events, scan_count
-from tether_ocp.tension import TensionSamples, compiled_tension, tension_series
+from tether_ocp.tension import (TensionMinimum, TensionSamples, compiled_tension,
+                                tension_extreme, tension_series)
 from tether_ocp.trajectory import Trajectory
 
 SLACK_TIME_TOL_S = 1e-5
@@ -76,43 +73,24 @@ def build_model(scenario: Scenario, length: LengthProfile | None = None,
         orientation = EarthOrientation(epoch, forces.polar_motion_x_rad,
                                        forces.polar_motion_y_rad, span_s=span_s,
                                        parametrised=True)
-    if forces.gravity == "point-mass":
-        gravity = PointMassGravity()
-    else:
-        gravity = Geopotential(load_gravity_model(forces.gravity), forces.degree, forces.order,
-                               orientation.inertial_to_earth_fixed)
-    shared = [gravity]
     ephemeris = Ephemeris(epoch, span_s, parametrised=True) if forces.needs_ephemeris else None
-    shared += [getattr(ThirdBodyGravity, body)(ephemeris) for body in forces.third_body]
-    own: dict[int, list] = {1: [], 2: []}
-    for k, area, cd, cr in ((1, sats.area1_m2, sats.cd1, sats.cr1),
-                            (2, sats.area2_m2, sats.cd2, sats.cr2)):
-        if forces.srp:
-            own[k].append(SolarRadiationPressure(k, area_m2=area, cr=cr,
-                                                 sun_position=ephemeris.sun,
-                                                 earth_axis=orientation.figure_axis))
-        if forces.drag is not None:
-            atmosphere = atmosphere_model(forces.drag, earth_axis=orientation.figure_axis)
-            own[k].append(Drag(k, area_m2=area, cd=cd, atmosphere=atmosphere,
-                               sun_position=ephemeris.sun if ephemeris else None,
-                               earth_rotation=orientation.angular_velocity))
-    forces1, forces2 = shared + own[1], shared + own[2]
+    bodies = (Body(1, sats.m1_kg, sats.area1_m2, sats.cd1, sats.cr1),
+              Body(2, sats.m2_kg, sats.area2_m2, sats.cd2, sats.cr2))
+    forces1, forces2 = forces_on(Surroundings(forces, orientation, ephemeris), bodies)
     profile = length or scenario.tether.profile or ConstantLength(scenario.tether.length_m)
     environment = [part for part in (orientation, ephemeris) if part is not None]
 
-    tether = scenario.tether
-    kind = MODELS[tether_model or tether.model]
-    options = ({"stiffness_N": tether.stiffness_N, "damping_ratio": tether.damping_ratio,
-                "initial_stretch_m": tether.initial_stretch_m} if kind is ElasticTether
-               else {"layout": scenario.propagation.layout})
+    kind = MODELS[tether_model or scenario.tether.model]
+    options = kind.scenario_options(scenario)
+    masses = [body.mass_kg for body in bodies]
 
     def make(core: ca.Function | None) -> TetherDynamics:
-        return kind(sats.m1_kg, sats.m2_kg, forces1, forces2, profile, environment=environment,
-                    core=core, **options)
+        return kind(*masses, forces1, forces2, profile, environment=environment, core=core,
+                    **options)
 
     if length is not None or tether_model is not None:  # not what the scenario's key describes
         return make(None)
-    declared, _ = declarations(sats.m1_kg, sats.m2_kg, forces1, forces2, profile, environment,
+    declared, _ = declarations(*masses, forces1, forces2, profile, environment,
                                kind.line_parameters(**options))
     names = list(dict.fromkeys(par.name for par in declared))  # the model's, duplicates once
     return cached_model(structure_key(scenario.raw, names), make)
@@ -206,6 +184,19 @@ class Propagated:
     advance: Stepper
     events: list[Event] = field(default_factory=list)
     samples: TensionSamples | None = None
+
+    def tension_samples(self) -> TensionSamples:
+        """The samples the tension's extremes are refined from: those between the outputs of
+        a line with events, else the outputs."""
+        if self.samples is not None:
+            return self.samples
+        return TensionSamples.at_outputs(self.times, self.states, self.tension_N)
+
+    def tension_extreme(self, model: TetherDynamics, p: np.ndarray,
+                        largest: bool = False) -> TensionMinimum:
+        """The minimum (``largest``: the maximum) of the run's continuous tension
+        (:func:`tether_ocp.tension.tension_extreme`)."""
+        return tension_extreme(model, p, self.tension_samples(), self.advance, largest)
 
 
 class Propagator:

@@ -72,7 +72,8 @@ class TetherDynamics(Protocol):
     regime_expr : the function of (t, x, p) whose sign changes are the regime events
         (slack where it falls through 0, retaut where it rises), None if the model has none.
         A model that carries on through them holds its regime in its state:
-        ``in_regime(x, taut)`` is x switched to the regime taut or slack.
+        ``in_regime(x, taut)`` is x switched to the regime taut or slack, ``snap_speed(x)``
+        the speed (m/s) at which the line is being stretched at x (at a retaut: the snap's).
     central_forces_only, conservative : whether angular momentum and energy are conserved.
     structure_key : the key of :attr:`core` in the model cache, or None.
     core : the model as one Function, from which everything else is derived (saved in and
@@ -100,6 +101,16 @@ class TetherDynamics(Protocol):
     def state_scales(self, x0: np.ndarray, p: np.ndarray) -> "Scaling":
         """The size of each state (and of the tension and residual) at x0, for the
         integrators' tolerances."""
+        ...
+
+    @staticmethod
+    def scenario_options(scenario) -> dict:
+        """The model's constructor options (keyword arguments) from a scenario."""
+        ...
+
+    @staticmethod
+    def line_parameters(**options) -> list[Parameter]:
+        """The parameters the line declares after the forces', for those options."""
         ...
 
     def initial_state(self, r_cm, v_cm, a_cm, libration, p):

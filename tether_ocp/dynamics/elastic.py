@@ -30,6 +30,7 @@ which keep |u| = 1 and u.w = 0 (the model's invariants, whose drift measures the
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import ClassVar
 
@@ -46,6 +47,17 @@ from tether_ocp.parameters import Parameter, ParameterSet
 DIRECTION_DRIFT_LIMIT = 1e-4
 """Largest drift of |u| from 1 before a run's tension and libration are flagged as
 unreliable (the rigid line's LENGTH_DRIFT_LIMIT, relative to L)."""
+
+
+def snap_peak_ratio(damping_ratio: float) -> float:
+    """The peak tension of a snap over v sqrt(k m_red), v the speed at which the line is pulled
+    taut, for the line alone (no other force during the snap, which lasts half its period):
+    the linear damped oscillator started where g = 0 with s' = v peaks at
+    exp(-zeta arccos(zeta) / sqrt(1 - zeta^2)) of it (1 undamped; zeta < 1)."""
+    zeta = float(damping_ratio)
+    if not 0.0 <= zeta < 1.0:
+        raise ValueError(f"damping ratio {zeta!r}: the closed form holds for 0 <= zeta < 1")
+    return math.exp(-zeta * math.acos(zeta) / math.sqrt(1.0 - zeta * zeta))
 
 
 class ElasticTether:
@@ -108,6 +120,13 @@ class ElasticTether:
         self._derive()
 
     @staticmethod
+    def scenario_options(scenario) -> dict:
+        """The constructor's line options from a scenario's ``[tether]`` table."""
+        tether = scenario.tether
+        return {"stiffness_N": tether.stiffness_N, "damping_ratio": tether.damping_ratio,
+                "initial_stretch_m": tether.initial_stretch_m}
+
+    @staticmethod
     def line_parameters(stiffness_N: float, damping_ratio: float = 0.0,
                         initial_stretch_m: float | None = None) -> list[Parameter]:
         """The parameters the line declares (after the forces'): ``stiffness_N``,
@@ -166,6 +185,11 @@ class ElasticTether:
         x = np.array(x, dtype=float)
         x[14] = 1.0 if taut else 0.0
         return x
+
+    @staticmethod
+    def snap_speed(x: np.ndarray) -> float:
+        """The speed (m/s) at which the satellites stretch the line at state x: s'."""
+        return float(np.asarray(x).ravel()[13])
 
     def regime_period_s(self, p: np.ndarray) -> float:
         """The period of the line's longitudinal mode 2 pi sqrt(m_red / k) at L(0), s: the

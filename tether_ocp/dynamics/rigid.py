@@ -118,6 +118,11 @@ class RigidTether:
     """The model's own output columns: its constraints' errors."""
 
     @staticmethod
+    def scenario_options(scenario) -> dict:
+        """The constructor's options from a scenario: its ``[propagation] layout``."""
+        return {"layout": scenario.propagation.layout}
+
+    @staticmethod
     def line_parameters(layout: str = "relative") -> list:
         """The parameters the line declares beyond the masses, length and forces: none."""
         return []
