@@ -35,7 +35,9 @@ def test_every_scenario_runs_through_the_cli(path, tmp_path, capsys):
     summary = json.loads(captured.out)  # exactly one JSON document, nothing else
     assert SUMMARY_KEYS <= set(summary)
     assert summary["accuracy_warning"] is None  # the defaults keep |d| = L
-    assert status == (EXIT_SLACK if summary["slack_t_s"] is not None else EXIT_OK)
+    # the rigid line stops at slack; an elastic one carries on through it
+    stopped = summary["slack_t_s"] is not None and summary["tether_model"] == "rigid"
+    assert status == (EXIT_SLACK if stopped else EXIT_OK)
     assert png.stat().st_size > 10_000
 
     with open(csv_path, newline="") as handle:

@@ -23,7 +23,9 @@ import numpy as np
 import pytest
 
 import tether_ocp
-from tether_ocp.dynamics.elastic import ElasticTether
+from tether_ocp.analysis.executors import LocalExecutor
+from tether_ocp.analysis.sweep import run_sweep
+from tether_ocp.dynamics.elastic import ElasticTether, snap_peak_ratio
 from tether_ocp.dynamics.length import ConstantLength
 from tether_ocp.events import propagate_through_events, scan_count
 from tether_ocp.integrators.base import IntegratorSettings
@@ -31,10 +33,26 @@ from tether_ocp.integrators.integration import Stepper
 from tether_ocp.tension import compiled_tension, tension_extreme
 
 SCENARIOS = Path(__file__).parents[1] / "scenarios"
+SNAP = SCENARIOS / "slack_snap_elastic.toml"
 M1, M2, LENGTH, EA = 15.0, 5.0, 10.0, 2e4
 M_RED = M1 * M2 / (M1 + M2)
 K = EA / LENGTH
 OMEGA = math.sqrt(K / M_RED)
+
+
+@pytest.fixture(scope="module")
+def compiled(tmp_path_factory):
+    """The compiled path with an empty cache shared by this module's tests (as ``compiling``,
+    but the line's integrators are compiled once)."""
+    from tether_ocp.integrators import compiled as compiled_code
+
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv("TETHER_OCP_COMPILE", "1")
+        patch.setenv("TETHER_OCP_CACHE", str(tmp_path_factory.mktemp("cache")))
+        patch.delenv("TETHER_OCP_CC", raising=False)
+        if compiled_code.compiler() is None:
+            pytest.skip("no C compiler on this machine")
+        yield
 
 
 def _free_pair(damping: float = 0.0) -> ElasticTether:
@@ -62,7 +80,7 @@ def _run(model, x0, duration_s: float, output_step_s: float):
     return p, step, grid, run
 
 
-def test_an_undamped_snap(compiling):
+def test_an_undamped_snap(compiled):
     """1 cm slack, 10 cm/s apart: taut at 0.1 s exactly, peak v sqrt(k m_red) = 8.66 N,
     slack again half a period later, flying apart at -v."""
     slack, speed = 0.01, 0.1
@@ -79,7 +97,7 @@ def test_an_undamped_snap(compiling):
     assert abs(run.events[1].state[13] / -speed - 1) <= 1e-9
 
 
-def test_a_damped_snap_is_the_linear_oscillators(compiling):
+def test_a_damped_snap_is_the_linear_oscillators(compiled):
     """zeta = 0.1: the line takes up the pull where g = k s + c s' = 0, i.e. c v / k before
     l = L, and then g = Q exp(-zeta omega tau) sin(omega_d tau) until it is 0 again at
     pi / omega_d, Q = g'(0) / omega_d; its peak at tan(omega_d tau) = omega_d / (zeta omega),
@@ -112,9 +130,10 @@ def test_a_damped_snap_is_the_linear_oscillators(compiling):
     assert abs(peak.t_s - (onset + tau_peak)) <= 1e-6
     assert abs(peak.tension_N / peak_exact - 1) <= 1e-9
     assert abs(rebound / x_rate(math.pi / omega_d) - 1) <= 1e-9
+    assert abs(snap_peak_ratio(zeta) * speed * math.sqrt(K * M_RED) / peak_exact - 1) <= 1e-14
 
 
-def test_energy_through_a_hundred_slack_and_taut_cycles(compiling):
+def test_energy_through_a_hundred_slack_and_taut_cycles(compiled):
     """A pair 9 m apart, separating at 1 m/s and turning at 1/9 rad/s, flies straight (slack)
     across the circle l = L and bounces off it (taut) every ~11 s: over 100 cycles the
     undamped line keeps the energy to 1e-10."""
@@ -131,7 +150,7 @@ def test_energy_through_a_hundred_slack_and_taut_cycles(compiling):
     assert drift <= 1e-10
 
 
-def test_the_longitudinal_mode(compiling):
+def test_the_longitudinal_mode(compiled):
     """fig03 (at equilibrium) with an undamped 2e4 N line stretched 1e-8 m beyond its
     static stretch: the stretch oscillates at sqrt(k / m_red) (zero crossings over 100
     periods) to 1e-6; the orbital correction, ~3 n^2 / (2 omega^2) = 4e-9, is far below."""
@@ -155,7 +174,7 @@ def test_the_longitudinal_mode(compiling):
 
 
 @pytest.mark.slow  # 2 min: 3 orbits at 163 and 516 rad/s, ~40 million steps
-def test_the_stiff_limit(compiling):
+def test_the_stiff_limit(compiled):
     """fig05 (the tumbling tether) over 3 orbits, taut throughout: the elastic tension
     averaged over the line's period at every 50th output against the rigid line's over the
     same window, relative to its peak: <= 1e-4 at EA = 1e6 N, and 10x smaller at 1e7."""
@@ -199,7 +218,7 @@ def _period_average_difference(rigid, elastic, run, period: float) -> float:
                  / np.max(np.abs(rigid_run.tension_N)))
 
 
-def test_through_slack(compiling):
+def test_through_slack(compiled):
     """slack_retrograde_alphadot with EA = 1e6 N over 2500 s: the line goes slack within
     1e-3 s of the rigid line's 618.283 s, snaps taut again, and the run carries on with its
     slack intervals and peaks reported."""
@@ -219,3 +238,64 @@ def test_through_slack(compiling):
     assert summary["tension_peak_N"] > 1e3 * rigid.tension_N[0]  # the snap, not the orbit
     assert summary["tension_peak_t_s"] > summary["slack_intervals_s"][0][1]
 
+
+
+def test_a_sweep_reports_each_samples_peak_and_time_slack(compiled):
+    """Three samples of the retrograde swing over 2500 s: each one's peak tension and total
+    slack time are those of its own run (the summary's peak, its slack intervals summed)."""
+    scenario = tether_ocp.load_scenario(SNAP).updated({
+        "propagation": {"duration_s": 2500.0},
+        "uncertainty": {"samples": 3, "seed": 1, "alpha_dot_rad_s": {"dist": "normal",
+                                                                        "sd": 2e-4}}})
+    result = run_sweep(scenario, executor=LocalExecutor(1))
+    summary = result.summary()
+    assert summary["slack_samples"] == 3 and summary["slack_total_s"]["min"] > 0
+    for k in range(3):
+        rate = float(result.values["alpha_dot_rad_s"][k])
+        own = tether_ocp.simulate(scenario.updated(
+            {"libration": {"alpha_dot_rad_s": rate}})).summary()
+        slack = sum((2500.0 if end is None else end) - start
+                    for start, end in own["slack_intervals_s"])
+        assert result.tension_peak_N[k] == own["tension_peak_N"]
+        assert result.slack_total_s[k] == pytest.approx(slack, rel=1e-12)
+        assert result.slack_t_s[k] == own["slack_t_s"]
+        assert result.tension_min_N[k] == 0.0
+
+
+@pytest.mark.parametrize("change, message", [
+    ({"tether": {"stiffness_N": None}},
+     'missing required key [tether] stiffness_N (the axial stiffness EA in N, > 0) with '
+     '[tether] model = "elastic"'),
+    ({"tether": {"damping_ratio": -0.1}}, "[tether] damping_ratio = -0.1: must be >= 0"),
+    ({"tether": {"stiffness_N": 0.0}}, "[tether] stiffness_N = 0.0: must be > 0"),
+    ({"tether": {"model": "rigid"}},
+     '[tether] stiffness_N = 20000.0: applies to model = "elastic" only, not to model = '
+     '"rigid"'),
+    ({"propagation": {"state_correction": "paper"}},
+     '[propagation] state_correction = "paper": applies to model = "rigid" (its length '
+     'constraint); model = "elastic" has none: leave it out'),
+])
+def test_bad_elastic_input_is_one_line_naming_the_key_and_rule(change, message):
+    with pytest.raises(tether_ocp.ScenarioError) as raised:
+        _updated_without_none(tether_ocp.load_scenario(SNAP), change)
+    text = str(raised.value)
+    assert "\n" not in text and text.endswith(message), text
+
+
+def _updated_without_none(scenario, change):
+    """The scenario with ``change`` applied, a value None removing its key."""
+    raw = {table: dict(values) if isinstance(values, dict) else values
+           for table, values in scenario.raw.items()}
+    for table, values in change.items():
+        for key, value in values.items():
+            if value is None:
+                raw[table].pop(key)
+            else:
+                raw[table][key] = value
+    return tether_ocp.scenario_from_dict(raw, scenario.source)
+
+
+def test_sensitivity_is_refused_in_one_line():
+    with pytest.raises(tether_ocp.ScenarioError, match="derivatives through the elastic "
+                       "line's slack and retaut events are not provided"):
+        tether_ocp.tension_sensitivity(tether_ocp.load_scenario(SNAP))

@@ -3,7 +3,6 @@ and are committed without outputs so they never go stale."""
 
 from __future__ import annotations
 
-import os
 import shutil
 from pathlib import Path
 
@@ -21,6 +20,9 @@ def test_notebook_runs_top_to_bottom(path, tmp_path, monkeypatch):
     shutil.copy(path, copy)
     monkeypatch.setenv("TETHER_OCP_SCENARIOS", str(ROOT / "scenarios"))
     notebook = nbformat.read(copy, as_version=4)
+    if notebook.metadata.get("tether_ocp", {}).get("compiled"):  # too slow interpreted
+        monkeypatch.setenv("TETHER_OCP_COMPILE", "1")
+        monkeypatch.setenv("TETHER_OCP_CACHE", str(tmp_path / "cache"))
     NotebookClient(notebook, timeout=900, kernel_name="python3",
                    resources={"metadata": {"path": str(tmp_path)}}).execute()
     errors = [output for cell in notebook.cells if cell.cell_type == "code"

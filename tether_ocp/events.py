@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from tether_ocp.tension import TensionSamples
+from tether_ocp.tension import TensionSamples, tension_extreme
 
 if TYPE_CHECKING:
     from tether_ocp.dynamics.base import TetherDynamics
@@ -152,3 +152,42 @@ def slack_intervals(events: list[Event], t_end: float) -> list[list[float | None
         elif intervals and intervals[-1][1] is None:
             intervals[-1][1] = event.t_s
     return intervals
+
+
+@dataclass(frozen=True)
+class Snap:
+    """A retaut and the taut phase it starts: at ``t_s`` (s) the stretch grows at
+    ``speed_m_s`` (m/s, s' there: the speed at which the satellites pull the line taut);
+    the phase's peak tension ``peak_N`` (N) at ``peak_t_s`` (s)."""
+
+    t_s: float
+    speed_m_s: float
+    peak_N: float
+    peak_t_s: float
+
+
+def find_snaps(model: "TetherDynamics", p: np.ndarray, events: list[Event],
+          samples: TensionSamples, advance, t_end: float) -> list[Snap]:
+    """Every retaut of ``events`` with the peak of the continuous tension over the taut phase
+    it starts (to its slack event, or ``t_end``), refined from the phase's ``samples``
+    (:func:`tether_ocp.tension.tension_extreme`)."""
+    found = []
+    for k, event in enumerate(events):
+        if event.kind != "retaut":
+            continue
+        end = next((e.t_s for e in events[k + 1:] if e.kind == "slack"), t_end)
+        inside = (samples.times >= event.t_s) & (samples.times <= end)
+        phase = TensionSamples(samples.times[inside], samples.tension[inside],
+                               samples.origin_times, samples.origin_states,
+                               samples.origin[inside])
+        peak = tension_extreme(model, p, phase, advance, largest=True)
+        found.append(Snap(event.t_s, model.snap_speed(event.state),
+                          peak.tension_N, peak.t_s))
+    return found
+
+
+def slack_time(events: list[Event], t_end: float) -> float:
+    """The time (s) the line spends slack up to ``t_end``: its :func:`slack_intervals`
+    summed, an open one ending at ``t_end``."""
+    return float(sum((t_end if end is None else end) - start
+                     for start, end in slack_intervals(events, t_end)))

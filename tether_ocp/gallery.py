@@ -15,7 +15,7 @@ from pathlib import Path
 
 from matplotlib.figure import Figure
 
-from tether_ocp.plots import (correction_figure, libration_portrait_figure, save,
+from tether_ocp.plots import (correction_figure, libration_portrait_figure, save, snap_figure,
                               trajectory_figure, work_precision_figure)
 from tether_ocp.scenario import load_scenario
 from tether_ocp.simulation import compare_correction, simulate
@@ -116,6 +116,14 @@ def _envelope_figure(scenarios: Path, plane: str) -> Figure:
     return envelope_figure(safe_envelope(baseline, plane))
 
 
+def _snap_figure(scenarios: Path) -> Figure:
+    """The retrograde swing: the rigid line ending at its slack, the elastic one
+    (slack_snap_elastic) carrying on through its slack phases and snaps."""
+    elastic = load_scenario(scenarios / "slack_snap_elastic.toml")
+    rigid = simulate(load_scenario(scenarios / "slack_retrograde_alphadot.toml"))
+    return snap_figure(rigid, simulate(elastic), elastic, "slack and snap: slack_snap_elastic")
+
+
 def _sweep_figure(scenarios: Path) -> Figure:
     """The Monte Carlo histogram of the shipped sweep (fig07 with deployment errors)."""
     from tether_ocp.analysis.plots import sweep_figure
@@ -139,6 +147,7 @@ def gallery_figures(scenarios: str | Path, work_precision: str | Path | None = N
         "envelope_angles": lambda: _envelope_figure(scenarios, "angles"),
         "envelope_rates": lambda: _envelope_figure(scenarios, "rates"),
         "monte_carlo": lambda: _sweep_figure(scenarios),
+        "slack_snap": lambda: _snap_figure(scenarios),
     }
     if work_precision is not None:
         results = json.loads(Path(work_precision).read_text())

@@ -8,8 +8,11 @@ the noise looks like a signal (matplotlib's offset axis would show 1e-14 deg as 
 
 from __future__ import annotations
 
+import textwrap
+
 from collections.abc import Sequence
 from os import PathLike
+from typing import TYPE_CHECKING
 
 import matplotlib
 
@@ -20,6 +23,9 @@ from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.ticker import ScalarFormatter  # noqa: E402
 
 from tether_ocp.trajectory import Trajectory  # noqa: E402
+
+if TYPE_CHECKING:
+    from tether_ocp.scenario import Scenario
 
 ANGLE_RESOLUTION_DEG = 1e-6
 """Angle variations below this (deg) are round-off or O(L/r) effects of no consequence:
@@ -114,6 +120,56 @@ def plot_correction_comparison(without: Trajectory, with_correction: Trajectory,
     save(correction_figure(without, with_correction, title), path)
 
 
+def snap_figure(rigid: Trajectory, elastic: Trajectory, scenario: "Scenario",
+                title: str | None = None) -> Figure:
+    """Left: the tension (mN, logarithmic above the outputs' largest) of the rigid line,
+    which ends at its slack, and of the elastic line through its slack intervals (shaded),
+    with each snap's peak. Right: each snap's peak against v sqrt(k m_red) (v the speed it
+    is pulled taut at, k = EA / L, m_red the reduced mass) and the closed form
+    (:func:`~tether_ocp.dynamics.elastic.snap_peak_ratio`); ``scenario`` the elastic run's."""
+    from tether_ocp.dynamics.elastic import snap_peak_ratio
+
+    tether, sats = scenario.tether, scenario.satellites
+    stiffness_N, damping_ratio = tether.stiffness_N, tether.damping_ratio
+
+    fig, (history, peaks) = plt.subplots(1, 2, figsize=(13, 4.8),
+                                         gridspec_kw={"width_ratios": [1.6, 1]})
+    for start, end in elastic.slack_intervals():
+        history.axvspan(start / 3600.0, (elastic.t_s[-1] if end is None else end) / 3600.0,
+                        color="tab:red", alpha=0.15, lw=0)
+    history.plot(elastic.t_s / 3600.0, elastic.tension_N * 1e3, lw=0.8,
+                 label=f"elastic (EA = {stiffness_N:g} N, zeta = {damping_ratio:g})")
+    history.plot(rigid.t_s / 3600.0, rigid.tension_N * 1e3, lw=1.2, color="k",
+                 label=f"rigid: {rigid.message}")
+    snaps = elastic.snaps
+    history.plot([snap.peak_t_s / 3600.0 for snap in snaps],
+                 [snap.peak_N * 1e3 for snap in snaps], "^", color="tab:purple", ms=4,
+                 label=f"{len(snaps)} snap peaks")
+    history.plot([], [], color="tab:red", alpha=0.15, lw=6, label="elastic line slack")
+    history.set_yscale("symlog", linthresh=float(np.max(np.abs(elastic.tension_N))) * 1e3)
+    history.set_xlabel("time (h)")
+    history.set_ylabel("tension (mN)")
+    history.grid(True, alpha=0.3)
+    history.legend(fontsize=8, loc="upper right")
+    m_red = sats.m1_kg * sats.m2_kg / (sats.m1_kg + sats.m2_kg)
+    scale = np.array([snap.speed_m_s for snap in snaps]) * np.sqrt(
+        stiffness_N / tether.length_m * m_red)
+    peaks.loglog(scale, [snap.peak_N for snap in snaps], "^", color="tab:purple", ms=4,
+                 label="snaps")
+    line = np.array([scale.min(), scale.max()])
+    peaks.loglog(line, line, "k:", lw=0.8, label="undamped: v sqrt(k m_red)")
+    peaks.loglog(line, snap_peak_ratio(damping_ratio) * line, "k-", lw=0.8,
+                 label=f"closed form, zeta = {damping_ratio:g}")
+    peaks.set_xlabel("v sqrt(k m_red) (N)")
+    peaks.set_ylabel("snap peak tension (N)")
+    peaks.grid(True, which="both", alpha=0.3)
+    peaks.legend(fontsize=8)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
 def work_precision_figure(results: dict) -> Figure:
     """Tension error against wall time for every method of each benchmark case
     (``benchmarks/run.py``'s result: ``cases -> rows`` of method, rtol, wall_s, tension_error)."""
@@ -138,7 +194,9 @@ def work_precision_figure(results: dict) -> Figure:
 
 def _draw_histories(axes, trajectory: Trajectory, heading: str) -> None:
     """Tension (mN), alpha and beta (deg) against time (h) on three axes, the minimum of the
-    continuous tension marked, a slack instant drawn and named."""
+    continuous tension marked, a slack instant drawn and named; a line that carries on
+    through slack has its slack intervals shaded and its peak (a snap's, between the
+    outputs) marked, on a tension axis that is logarithmic above the outputs' largest."""
     hours = trajectory.t_s / 3600.0
     tension_mN = trajectory.tension_N * 1e3
     panels = (
@@ -152,14 +210,27 @@ def _draw_histories(axes, trajectory: Trajectory, heading: str) -> None:
         _honest_limits(ax, values, resolution, unit)
         ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)
-        if trajectory.slack_t_s is not None:
+        if trajectory.tether_model != "rigid":
+            for start, end in trajectory.slack_intervals():
+                ax.axvspan(start / 3600.0, (trajectory.t_s[-1] if end is None else end) / 3600.0,
+                           color="tab:red", alpha=0.15, lw=0)
+        elif trajectory.slack_t_s is not None:
             ax.axvline(trajectory.slack_t_s / 3600.0, color="tab:red", ls="--", lw=0.8)
     minimum = trajectory.tension_minimum
     axes[0].plot(minimum.t_s / 3600.0, minimum.tension_N * 1e3, "v", color="tab:red", ms=5,
                  label=f"minimum {minimum.tension_N * 1e3:.4g} mN")
+    if trajectory.tether_model != "rigid":
+        peak, largest = trajectory.tension_peak, float(np.max(tension_mN))
+        axes[0].plot(peak.t_s / 3600.0, peak.tension_N * 1e3, "^", color="tab:purple", ms=5,
+                     label=f"peak {peak.tension_N * 1e3:.4g} mN")
+        if trajectory.slack_intervals():
+            axes[0].plot([], [], color="tab:red", alpha=0.15, lw=6, label="slack")
+        if peak.tension_N * 1e3 > 10 * largest > 0:  # a snap far above the outputs
+            axes[0].set_yscale("symlog", linthresh=largest)
     axes[0].legend(fontsize=8, loc="upper right")
     slack = trajectory.slack_t_s is not None
-    axes[0].set_title(heading + (f"\n{trajectory.message}" if slack else ""), fontsize=9,
+    message = textwrap.fill(trajectory.message, 100)
+    axes[0].set_title(heading + (f"\n{message}" if slack else ""), fontsize=9,
                       color="tab:red" if slack else "k")
     axes[-1].set_xlabel("time (h)")
 

@@ -17,17 +17,21 @@ def write_csv(path: str | PathLike, columns: Mapping[str, np.ndarray]) -> None:
 
 
 def write_netcdf(path: str | PathLike, columns: Mapping[str, np.ndarray],
-                 units: Mapping[str, str], attrs: Mapping[str, Any]) -> None:
+                 units: Mapping[str, str], attrs: Mapping[str, Any],
+                 others: Mapping[str, tuple[str, np.ndarray, str]] | None = None) -> None:
     """Write the columns as netCDF variables along the first column (the coordinate), with
-    their ``units`` and the global ``attrs`` (dicts stored as JSON); xarray with scipy's
-    netCDF3 writer."""
+    their ``units``, the variables ``others`` (name -> (dimension, values, units)) along
+    dimensions of their own, and the global ``attrs`` (dicts and lists stored as JSON);
+    xarray with scipy's netCDF3 writer."""
     import xarray as xr
 
     names = list(columns)
     dim = names[0]
     data = {name: (dim, np.asarray(columns[name]), {"units": units.get(name, "1")})
             for name in names[1:]}
+    data.update({name: (other_dim, np.asarray(values), {"units": unit})
+                 for name, (other_dim, values, unit) in (others or {}).items()})
     coords = {dim: (dim, np.asarray(columns[dim]), {"units": units.get(dim, "1")})}
-    attrs = {key: json.dumps(value) if isinstance(value, dict) else value
+    attrs = {key: json.dumps(value) if isinstance(value, (dict, list)) else value
              for key, value in attrs.items()}
     xr.Dataset(data, coords=coords, attrs=attrs).to_netcdf(path, engine="scipy")

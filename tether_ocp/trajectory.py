@@ -11,7 +11,7 @@ import numpy as np
 from tether_ocp.integrators.registry import AUTO, default_rtol
 from tether_ocp.libration import libration_angles
 from tether_ocp.tables import write_csv, write_netcdf
-from tether_ocp.events import slack_intervals
+from tether_ocp.events import find_snaps, slack_intervals
 from tether_ocp.tension import (Advance, TensionMinimum, TensionSamples, tension_extreme,
                                 tension_series)
 
@@ -60,7 +60,8 @@ class Trajectory:
     message : one line for the user.
     slack_t_s : first time the tension reaches zero, s, or None.
     events : a line that carries on through slack: its slack and retaut events
-        (:class:`tether_ocp.events.Event`), in time order.
+        (:class:`tether_ocp.events.Event`), in time order; ``snaps`` its retauts with each
+        taut phase's peak tension (:class:`tether_ocp.events.Snap`).
     tether_model : the model's name (``[tether] model``).
     steps, wall_s, build_s : integrator steps, integration and set-up wall times (s);
         ``build_s`` includes compiling or loading the compiled functions.
@@ -100,6 +101,7 @@ class Trajectory:
     info: dict[str, Any] = field(default_factory=dict)
     r_cm_m: np.ndarray | None = None
     events: list = field(default_factory=list)
+    snaps: list = field(default_factory=list)
     tether_model: str = "rigid"
 
     def __getattr__(self, name: str) -> np.ndarray:
@@ -157,13 +159,13 @@ class Trajectory:
         if samples is None:
             samples = TensionSamples.at_outputs(t_s, states, tension)
         peak = tension_extreme(model, p, samples, advance, largest=True)
+        snapped = find_snaps(model, p, events, samples, advance, float(t_s[-1])) if events else []
         if stopped_at_slack:
             status, message = "slack", f"tether goes slack at t = {slack_t_s:.3f} s"
         elif not model.slack_is_terminal and slack_t_s is not None:
-            snaps = sum(event.kind == "retaut" for event in events)
             status = "completed"
             message = (f"completed {t_s[-1]:.3f} s; slack from t = {slack_t_s:.3f} s, "
-                       f"{snaps} snaps taut again, peak tension {peak.tension_N:.4g} N at "
+                       f"{len(snapped)} snaps taut again, peak tension {peak.tension_N:.4g} N at "
                        f"t = {peak.t_s:.3f} s")
         elif slack_t_s is not None:
             status = "completed"
@@ -186,7 +188,7 @@ class Trajectory:
                   "cvodes_method": prop.cvodes_method, "rtol": prop.rtol,
                   "layout": prop.layout, "state_correction": prop.state_correction,
                   "cache_hit": cache_hit},
-            r_cm_m=r_cm, events=events, tether_model=model.name,
+            r_cm_m=r_cm, events=events, snaps=snapped, tether_model=model.name,
         )
 
     # ------------------------------------------------------------------ tables
@@ -207,11 +209,22 @@ class Trajectory:
         write_csv(path, self.columns())
 
     def to_netcdf(self, path: str | PathLike) -> None:
-        """Write the output table as netCDF (xarray with scipy's netCDF3 writer)."""
+        """Write the output table as netCDF (xarray with scipy's netCDF3 writer); a line that
+        carries on through slack adds its events (``event_t_s``, ``event_retaut``: 1 retaut,
+        0 slack) and slack intervals (``slack_start_s``, ``slack_end_s``, nan if open)."""
         table = self.columns()
         units = {**self.extra_units, **UNITS}
+        others = {}
+        if self.tether_model != "rigid":
+            intervals = np.array([[start, np.nan if end is None else end]
+                                  for start, end in self.slack_intervals()]).reshape(-1, 2)
+            others = {"event_t_s": ("event", np.array([e.t_s for e in self.events]), "s"),
+                      "event_retaut": ("event", np.array([int(e.kind == "retaut")
+                                                          for e in self.events]), "1"),
+                      "slack_start_s": ("slack_interval", intervals[:, 0], "s"),
+                      "slack_end_s": ("slack_interval", intervals[:, 1], "s")}
         write_netcdf(path, table, {name: units.get(name, _unit_of(name)) for name in table},
-                     {"summary": self.summary(), "message": self.message})
+                     {"summary": self.summary(), "message": self.message}, others)
 
     # ----------------------------------------------------------------- summary
     def summary(self) -> dict[str, Any]:
@@ -246,8 +259,10 @@ class Trajectory:
             "angular_momentum_rel_drift": momentum_drift,
             "slack_t_s": None if self.slack_t_s is None else float(self.slack_t_s),
             "slack_intervals_s": self.slack_intervals(),
-            "snap_count": (None if self.tether_model == "rigid"
-                           else sum(event.kind == "retaut" for event in self.events)),
+            "snap_count": None if self.tether_model == "rigid" else len(self.snaps),
+            "snaps": None if self.tether_model == "rigid" else [
+                {"t_s": snap.t_s, "speed_m_s": snap.speed_m_s, "tension_peak_N": snap.peak_N,
+                 "tension_peak_t_s": snap.peak_t_s} for snap in self.snaps],
             **self._correction_summary(),
             "t_end_s": float(self.t_s[-1]),
             "steps": self.steps,

@@ -43,7 +43,7 @@ from tether_ocp.integrators.base import IntegratorSettings
 from tether_ocp.integrators.integration import GridIntegrator, Stepper
 from tether_ocp.integrators.oracle import physical_indices
 from tether_ocp.dynamics.rigid import RigidTether
-from tether_ocp.scenario import Scenario
+from tether_ocp.scenario import Scenario, ScenarioError
 from tether_ocp.simulation import (build_model, first_slack, integrator_settings, output_grid,
                                    require_taut)
 from tether_ocp.tension import MINIMUM_TIME_TOL_S, TensionMinimum, minimum_tension
@@ -94,6 +94,7 @@ class SensitivityPropagator:
     def __init__(self, scenario: Scenario, directions: int, *,
                  integrator: str = DEFAULT_DERIVATIVE_INTEGRATOR,
                  model: RigidTether | None = None):
+        require_rigid(scenario)
         if integrator not in DERIVATIVE_INTEGRATORS:
             raise ValueError(f"derivative integrator {integrator!r}: must be one of "
                              + ", ".join(DERIVATIVE_INTEGRATORS))
@@ -173,6 +174,17 @@ class SensitivityPropagator:
         if at_low >= 0.0 and low == self.grid[0]:
             return low
         return minimum.t_s
+
+
+def require_rigid(scenario: Scenario) -> None:
+    """ScenarioError unless the scenario's tether is the rigid line: the derivatives are
+    integrated along one smooth regime, and an elastic line's slack and retaut events
+    would need the derivatives' jumps there, which are not provided."""
+    if scenario.tether.model != "rigid":
+        raise ScenarioError(
+            f"{scenario.source}: derivatives through the {scenario.tether.model} line's slack "
+            "and retaut events are not provided: use [tether] model = \"rigid\" for the "
+            "sensitivities, or difference runs of the elastic line")
 
 
 def _tension_gradient(model: RigidTether, directions: int) -> ca.Function:
@@ -273,10 +285,12 @@ def tension_sensitivity(scenario: Scenario, wrt: Sequence[str] = DEFAULT_WRT, *,
     Raises
     ------
     ValueError : a name the scenario's model does not have.
+    tether_ocp.ScenarioError : the scenario's tether is not the rigid line.
     tether_ocp.SlackTetherError : the tether is slack at the initial state.
     """
     say = progress or (lambda message: None)
     start = time.perf_counter()
+    require_rigid(scenario)
     model = build_model(scenario)
     values = StudyValues(scenario, model)
     wrt = values.require(wrt)

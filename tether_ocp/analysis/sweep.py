@@ -1,13 +1,14 @@
-"""Monte Carlo sweeps of the initial libration: every sample propagated, its minimum tension
-and slack time recorded, the distribution and the probability of slack reported.
+"""Monte Carlo sweeps of the initial libration: every sample propagated, its minimum and peak
+tension and slack time recorded, the distribution and the probability of slack reported.
 
 A sample is drawn from the scenario's seed and its index alone (:mod:`.uncertainty`) and
 propagated by a worker's :class:`~tether_ocp.simulation.Propagator`, built once per worker
 process and reused for all its samples (the compiled integrators take each sample's state
 scales as parameters), exactly as :func:`tether_ocp.simulate` would propagate the scenario
 with the sample's libration: the same settings, the scenario's ``on_slack``, the minimum of
-the continuous tension (:func:`tether_ocp.tension.minimum_tension`). A sample whose tether
-is slack at release is slack at t = 0 with its initial tension as minimum. Results are
+the continuous tension and its maximum (:func:`tether_ocp.tension.tension_extreme`; for a
+line that carries on through slack, a snap's peak and the total time slack). A rigid
+tether slack at release is slack at t = 0 with its initial tension as minimum. Results are
 therefore bit-identical on any executor and worker count (for workers that run the same
 build: same CasADi, compiler and cache).
 
@@ -37,14 +38,16 @@ from tether_ocp.analysis.executors import LocalExecutor
 from tether_ocp.analysis.uncertainty import draw
 from tether_ocp.analysis.values import LIBRATION_VALUES, StudyValues, nominal_libration
 from tether_ocp.correction import CorrectionError
+from tether_ocp.events import slack_time
 from tether_ocp.integrators.base import IntegrationError
 from tether_ocp.scenario import Scenario
 from tether_ocp.simulation import Propagator
-from tether_ocp.tension import minimum_tension
 
-COLUMNS = ("sample", *LIBRATION_VALUES, "tension_min_N", "slack_t_s")
-"""The sweep table's columns: ``slack_t_s`` is nan for a sample that stays taut, and
-``tension_min_N`` nan for one whose integration failed."""
+COLUMNS = ("sample", *LIBRATION_VALUES, "tension_min_N", "slack_t_s", "tension_peak_N",
+           "slack_total_s")
+"""The sweep table's columns: ``slack_t_s`` is nan for a sample that stays taut, the tensions
+nan for one whose integration failed, ``slack_total_s`` (the time slack in all) nan for the
+rigid line, whose run ends at its first slack."""
 
 CONFIDENCE = 0.95
 """Level of the interval given for the probability of slack (Clopper-Pearson, exact)."""
@@ -64,18 +67,22 @@ class SweepJob:
 
 @dataclass(frozen=True)
 class SampleResult:
-    """One sample: its index, initial libration (scenario units), minimum tension (N) and
-    first slack time (s, None if taut); ``error`` says why its integration failed."""
+    """One sample: its index, initial libration (scenario units), minimum tension (N), first
+    slack time (s, None if taut), peak tension (N) and time slack in all (s, nan for the
+    rigid line); ``error`` says why its integration failed."""
 
     sample: int
     values: dict[str, float]
     tension_min_N: float
     slack_t_s: float | None
+    tension_peak_N: float = math.nan
+    slack_total_s: float = math.nan
     error: str | None = None
 
     def row(self) -> list[str]:
         numbers = [*(self.values[name] for name in LIBRATION_VALUES), self.tension_min_N,
-                   math.nan if self.slack_t_s is None else self.slack_t_s]
+                   math.nan if self.slack_t_s is None else self.slack_t_s,
+                   self.tension_peak_N, self.slack_total_s]
         return [str(self.sample), *(f"{value:.17g}" for value in numbers)]
 
 
@@ -93,14 +100,17 @@ class _SampleModel:
         model, propagator = self.propagator.model, self.propagator
         x0, p = self.values.initial(values)
         tension0 = float(model.tension(0.0, x0, p))
-        if not tension0 > 0:
-            return SampleResult(index, values, tension0, 0.0)
+        if model.slack_is_terminal and not tension0 > 0:
+            return SampleResult(index, values, tension0, 0.0, tension0)
         try:
             run = propagator.run(x0, p, on_slack=self.scenario.propagation.on_slack)
         except (IntegrationError, CorrectionError) as err:
-            return SampleResult(index, values, math.nan, None, str(err))
-        minimum = minimum_tension(model, p, run.times, run.states, run.advance, run.tension_N)
-        return SampleResult(index, values, minimum.tension_N, run.slack_t_s)
+            return SampleResult(index, values, math.nan, None, error=str(err))
+        slack = (math.nan if model.slack_is_terminal
+                 else slack_time(run.events, float(run.times[-1])))
+        return SampleResult(index, values, run.tension_extreme(model, p).tension_N,
+                            run.slack_t_s, run.tension_extreme(model, p, largest=True).tension_N,
+                            slack)
 
 
 _WORKER = threading.local()  # each worker thread keeps the model of its last scenario
@@ -133,6 +143,8 @@ class SweepResult:
     values : name -> (n,) the initial libration of each sample (scenario units).
     tension_min_N : (n,) minimum tension, N (nan: the integration failed).
     slack_t_s : (n,) first slack time, s (nan: taut).
+    tension_peak_N : (n,) peak tension, N.
+    slack_total_s : (n,) time slack in all, s (nan for the rigid line).
     failed : sample -> why its integration failed.
     info : seed, computed (this run), resumed (from the file), executor, workers, wall_s.
     """
@@ -142,6 +154,8 @@ class SweepResult:
     values: dict[str, np.ndarray]
     tension_min_N: np.ndarray
     slack_t_s: np.ndarray
+    tension_peak_N: np.ndarray
+    slack_total_s: np.ndarray
     failed: dict[int, str] = field(default_factory=dict)
     info: dict[str, Any] = field(default_factory=dict)
 
@@ -151,28 +165,35 @@ class SweepResult:
         return np.isfinite(self.slack_t_s)
 
     def summary(self) -> dict[str, Any]:
-        """The distribution of the minimum tension and the probability of slack with its
+        """The distributions of the minimum and peak tension (and of the time slack, for a
+        line that carries on through slack) and the probability of slack with its
         :data:`CONFIDENCE` interval, as a JSON-ready dict."""
         ok = np.isfinite(self.tension_min_N)
-        tension, slack = self.tension_min_N[ok], self.slack[ok]
+        slack = self.slack[ok]
         n, k = int(ok.sum()), int(slack.sum())
-        quantiles = (0.01, 0.05, 0.5, 0.95, 0.99)
-        distribution = None
-        if n:
-            distribution = {"mean": float(tension.mean()), "std": float(tension.std(ddof=1))
-                            if n > 1 else 0.0, "min": float(tension.min()),
-                            "max": float(tension.max()),
-                            **{f"p{round(100 * q):02d}": float(np.quantile(tension, q))
-                               for q in quantiles}}
         low, high = slack_interval(k, n)
+        through = bool(np.any(np.isfinite(self.slack_total_s[ok])))
         return {
             "scenario": self.scenario, "samples": int(self.samples.size), "evaluated": n,
-            "failed": sorted(self.failed), "tension_min_N": distribution,
+            "failed": sorted(self.failed), "tension_min_N": _distribution(self.tension_min_N[ok]),
+            "tension_peak_N": _distribution(self.tension_peak_N[ok]),
+            "slack_total_s": _distribution(self.slack_total_s[ok]) if through else None,
             "slack_samples": k, "slack_probability": k / n if n else None,
             f"slack_probability_ci{round(100 * CONFIDENCE)}": [low, high],
             "slack_t_s_min": float(self.slack_t_s[self.slack].min()) if k else None,
             **self.info,
         }
+
+
+def _distribution(values: np.ndarray) -> dict[str, float] | None:
+    """Mean, standard deviation, extremes and quantiles of the values (None if there are none)."""
+    if values.size == 0:
+        return None
+    quantiles = (0.01, 0.05, 0.5, 0.95, 0.99)
+    return {"mean": float(values.mean()),
+            "std": float(values.std(ddof=1)) if values.size > 1 else 0.0,
+            "min": float(values.min()), "max": float(values.max()),
+            **{f"p{round(100 * q):02d}": float(np.quantile(values, q)) for q in quantiles}}
 
 
 def slack_interval(slack: int, samples: int, confidence: float = CONFIDENCE
@@ -247,6 +268,8 @@ def run_sweep(scenario: Scenario, *, out: str | os.PathLike | None = None,
         tension_min_N=np.array([results[k].tension_min_N for k in order]),
         slack_t_s=np.array([math.nan if results[k].slack_t_s is None else results[k].slack_t_s
                             for k in order]),
+        tension_peak_N=np.array([results[k].tension_peak_N for k in order]),
+        slack_total_s=np.array([results[k].slack_total_s for k in order]),
         failed={k: results[k].error for k in order if results[k].error is not None},
         info={"seed": uncertainty.seed, "computed": len(todo), "resumed": len(finished),
               "executor": executor.name, "workers": executor.workers,
@@ -346,4 +369,4 @@ def _parse(row: list[str]) -> SampleResult:
     values = dict(zip(LIBRATION_VALUES, numbers[:4]))
     slack = None if math.isnan(numbers[5]) else numbers[5]
     error = "failed in an earlier run" if math.isnan(numbers[4]) else None
-    return SampleResult(int(row[0]), values, numbers[4], slack, error)
+    return SampleResult(int(row[0]), values, numbers[4], slack, numbers[6], numbers[7], error)
