@@ -299,3 +299,43 @@ def test_sensitivity_is_refused_in_one_line():
     with pytest.raises(tether_ocp.ScenarioError, match="derivatives through the elastic "
                        "line's slack and retaut events are not provided"):
         tether_ocp.tension_sensitivity(tether_ocp.load_scenario(SNAP))
+
+
+def test_the_minimums_derivative_on_the_taut_line(compiled):
+    """The derivatives the envelope steps on, for the elastic line (integrated in its taut
+    regime): d T_min / d alpha_dot over 600 s of the baseline against central differences
+    of two propagations, to 1e-5. The line is damped (zeta 0.1): undamped, the start at rest
+    in its static stretch leaves a ripple of its mode, (dT/dt) / omega ~ 4e-9 N, whose
+    minima between the outputs the minimum does not resolve."""
+    from tether_ocp.analysis.sensitivity import SensitivityPropagator
+    from tether_ocp.analysis.values import StudyValues
+
+    scenario = tether_ocp.load_scenario(SCENARIOS / "fig03_baseline_400km.toml").updated(
+        {"tether": {"model": "elastic", "stiffness_N": EA, "damping_ratio": 0.1},
+         "propagation": {"duration_s": 600.0}})
+    propagator = SensitivityPropagator(scenario, 1)
+    values = StudyValues(scenario, propagator.model)
+    rate, h = 1e-3, 1e-6
+    x0, p, dx0, dp = values.linearised(["alpha_dot_rad_s"], [rate])
+    derivative = float(propagator(x0, p, dx0, dp).minimum_derivatives[0])
+    ends = [propagator(*values.linearised(["alpha_dot_rad_s"], [rate + sign * h])).minimum
+            for sign in (1, -1)]
+    difference = (ends[0].tension_N - ends[1].tension_N) / (2 * h)
+    print(f"\ndT_min/dalpha_dot {derivative!r}, central difference {difference!r}")
+    assert abs(derivative / difference - 1) <= 1e-5
+
+
+@pytest.mark.slow  # 20 s for the elastic line's 7 propagations with derivatives
+def test_the_envelope_of_the_elastic_line_is_the_rigid_ones(compiled):
+    """The margin applies to the minimum tension, whatever the line: the baseline's rate
+    limit along +alpha_dot for a 20 uN margin over 3300 s, EA 2e4 N against rigid, to the
+    envelope's own tolerance (1e-7 relative, twice for the two)."""
+    from tether_ocp.analysis.envelope import RATE_RTOL, safe_envelope
+
+    baseline = tether_ocp.load_scenario(SCENARIOS / "fig03_baseline_400km.toml").updated(
+        {"propagation": {"duration_s": 3300.0}})
+    limits = [safe_envelope(scenario, "rates", margin_N=2e-5, directions=1).magnitude[0]
+              for scenario in (baseline, baseline.updated(
+                  {"tether": {"model": "elastic", "stiffness_N": EA}}))]
+    print(f"\nrate limits: rigid {limits[0]!r}, elastic {limits[1]!r} rad/s")
+    assert abs(limits[1] / limits[0] - 1) <= 2 * RATE_RTOL

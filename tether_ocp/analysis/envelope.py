@@ -5,8 +5,10 @@ Along each of K directions in the (alpha0, beta0) or (alpha_dot0, beta_dot0) pla
 from the first value's axis toward the second about the scenario's values, the envelope is
 the smallest magnitude m at which f(m) = T_min(m) - margin reaches 0, T_min being the minimum
 of the continuous tension over the horizon (:func:`tether_ocp.tension.minimum_tension`) of
-the rigid model. An initial state that is already slack has T_min <= T(0) <= 0: it counts as
-reaching the margin there, not as an error.
+the scenario's tether model (an elastic line's in its taut regime: exact up to its first
+slack, and 0 beyond it as the line's own; :class:`~.sensitivity.SensitivityPropagator`). An
+initial state that is already slack has T_min <= T(0) <= 0: it counts as reaching the
+margin there, not as an error.
 
 f need not be monotone along a ray (a fast enough spin is taut again, and the tether
 upside down, alpha0 = 180 deg, is an equilibrium), so nothing is extrapolated: the ray is

@@ -38,11 +38,10 @@ from tether_ocp.tables import write_csv, write_netcdf
 from tether_ocp.analysis.values import LIBRATION_VALUES, StudyValues
 from tether_ocp.integrators.buffered import BufferedFunction
 from tether_ocp.integrators.compiled import DERIVATIVE_FLAGS, all_cached, cached
-from tether_ocp.dynamics.base import Scaling
+from tether_ocp.dynamics.base import Scaling, TetherDynamics
 from tether_ocp.integrators.base import IntegratorSettings
 from tether_ocp.integrators.integration import GridIntegrator, Stepper
 from tether_ocp.integrators.oracle import physical_indices
-from tether_ocp.dynamics.rigid import RigidTether
 from tether_ocp.scenario import Scenario, ScenarioError
 from tether_ocp.simulation import (build_model, first_slack, integrator_settings, output_grid,
                                    require_taut)
@@ -61,7 +60,7 @@ class DirectionalTension:
 
     Attributes
     ----------
-    t_s, states, tension_N : output times (n,), s, states (n, 12) and tension (n,), N.
+    t_s, states, tension_N : output times (n,), s, states (n, n_x) and tension (n,), N.
     derivatives : (n, k) dT(t_k) along each direction, N per unit of the direction.
     minimum : the minimum of the continuous tension.
     minimum_derivatives : (k,) its derivative along each direction.
@@ -83,6 +82,11 @@ class DirectionalTension:
 class SensitivityPropagator:
     """A scenario's model with its derivative integrators for k directions, built once.
 
+    The derivatives are integrated along one smooth regime: an elastic line's taut one, its
+    regime events not located. Up to its first slack that is the line's own run, and beyond
+    it the minimum tension is 0 in both: the minimum (what the envelope needs) is exact,
+    the series past a slack is not (:func:`tension_sensitivity` refuses the elastic line).
+
     Parameters
     ----------
     scenario : the scenario (output grid, rtol).
@@ -93,8 +97,7 @@ class SensitivityPropagator:
 
     def __init__(self, scenario: Scenario, directions: int, *,
                  integrator: str = DEFAULT_DERIVATIVE_INTEGRATOR,
-                 model: RigidTether | None = None):
-        require_rigid(scenario)
+                 model: TetherDynamics | None = None):
         if integrator not in DERIVATIVE_INTEGRATORS:
             raise ValueError(f"derivative integrator {integrator!r}: must be one of "
                              + ", ".join(DERIVATIVE_INTEGRATORS))
@@ -129,15 +132,16 @@ class SensitivityPropagator:
 
     def __call__(self, x0: np.ndarray, p: np.ndarray, dx0: np.ndarray,
                  dp: np.ndarray) -> DirectionalTension:
-        """Propagate x0 (12,) with parameters p along the seeds dx0 (12, k), dp (len(p), k)."""
-        dx0 = np.asarray(dx0, dtype=float).reshape(12, -1)
+        """Propagate x0 (n_x,) with parameters p along the seeds dx0 (n_x, k), dp (len(p), k)."""
+        n = self.model.x.numel()
+        dx0 = np.asarray(dx0, dtype=float).reshape(n, -1)
         dp = np.asarray(dp, dtype=float).reshape(p.size, -1)
         grid_run, step, step_run = self.integrators(Scaling.at_initial_state(self.model, x0, p))
         start = time.perf_counter()
         states, sensitivities = grid_run.sensitivities(x0, p, dx0, dp)
         steps = int(grid_run.stats["nsteps"])
         k = dx0.shape[1]
-        stacked = np.transpose(sensitivities, (1, 0, 2)).reshape(12, -1)  # output j: cols j k..
+        stacked = np.transpose(sensitivities, (1, 0, 2)).reshape(n, -1)  # output j: cols j k..
         tension, derivatives = self._series({"t": self.grid, "x": states.T, "p": p,
                                              "dx": stacked, "dp": dp[self._physical]})
         tension, derivatives = tension.ravel(), derivatives.reshape(-1, k)
@@ -161,7 +165,8 @@ class SensitivityPropagator:
         t0 = float(self.grid[minimum.start])  # x_start's time, not after the horizon's start
         low = max(minimum.t_s - 10 * MINIMUM_TIME_TOL_S, t0)
         high = min(minimum.t_s + 10 * MINIMUM_TIME_TOL_S, float(self.grid[-1]))
-        no_state, no_p = np.zeros((12, self.directions)), np.zeros((len(self._physical), self.directions))
+        no_state = np.zeros((self.model.x.numel(), self.directions))
+        no_p = np.zeros((len(self._physical), self.directions))
 
         def rate(t: float) -> float:
             return float(self._gradient(t, step(x_start, p, t0, t - t0), p, no_state, no_p)[2])
@@ -187,8 +192,8 @@ def require_rigid(scenario: Scenario) -> None:
             "sensitivities, or difference runs of the elastic line")
 
 
-def _tension_gradient(model: RigidTether, directions: int) -> ca.Function:
-    """(t, x, p, dx (12, k), dq (m, k)) -> (T, dT (1, k) = dT/dx dx + dT/dq dq, dT/dt along
+def _tension_gradient(model: TetherDynamics, directions: int) -> ca.Function:
+    """(t, x, p, dx (n_x, k), dq (m, k)) -> (T, dT (1, k) = dT/dx dx + dT/dq dq, dT/dt along
     the dynamics), q the m physical parameters (a study varies no environment data),
     compiled and cached like the integrators (fig07: 0.5 s a propagation in the virtual
     machine). The gradient by one reverse sweep, times the seeds, and without the
@@ -196,10 +201,11 @@ def _tension_gradient(model: RigidTether, directions: int) -> ca.Function:
     Jacobians in forward mode (0.1 s to convert at 4321 outputs, 0.16 s to evaluate)."""
     t, x, p, tension = model.t, model.x, model.params.symbol, model.tension_expr
     physical = ca.vertcat(*[model.params.symbols[name] for name in model.params.physical_names])
-    dx, dp = ca.SX.sym("dx", 12, directions), ca.SX.sym("dp", physical.numel(), directions)
+    n = x.numel()
+    dx, dp = ca.SX.sym("dx", n, directions), ca.SX.sym("dp", physical.numel(), directions)
     gradient = ca.jacobian(tension, ca.vertcat(t, x, physical))  # one reverse sweep
     outputs = [tension, ca.mtimes(gradient[:, 1:], ca.vertcat(dx, dp)),
-               gradient[0] + ca.mtimes(gradient[:, 1:13], model.ode_expr)]
+               gradient[0] + ca.mtimes(gradient[:, 1:n + 1], model.ode_expr)]
     names = (["t", "x", "p", "dx", "dp"], ["T", "dT", "dT_dt"])
     symbolic = ca.Function(f"tension_gradient{directions}", [t, x, p, dx, dp], outputs, *names)
     function, _ = cached(symbolic.name(), model.identity(symbolic), lambda jit: ca.Function(

@@ -17,7 +17,7 @@ from collections.abc import Mapping, Sequence
 import casadi as ca
 import numpy as np
 
-from tether_ocp.dynamics.rigid import RigidTether
+from tether_ocp.dynamics.base import TetherDynamics
 from tether_ocp.parameters import Parameter, ParameterSet
 from tether_ocp.scenario import Scenario, ScenarioError
 from tether_ocp.simulation import initial_state
@@ -49,7 +49,7 @@ class StudyValues:
     model : the scenario's model (its declared parameters are the rest).
     """
 
-    def __init__(self, scenario: Scenario, model: RigidTether):
+    def __init__(self, scenario: Scenario, model: TetherDynamics):
         self.scenario, self.model = scenario, model
         libration = [Parameter(name, value, *_DESCRIPTIONS[name])
                      for name, value in nominal_libration(scenario).items()]
@@ -84,7 +84,7 @@ class StudyValues:
         return names
 
     def initial(self, values: Mapping[str, float] | None = None):
-        """(x0 (12,), p): the initial state and the parameter vector with ``values`` (in their
+        """(x0 (n_x,), p): the initial state and the parameter vector with ``values`` (in their
         units; numbers, or CasADi symbols for a symbolic result) replacing the nominal ones."""
         values = dict(values or {})
         self.require(list(values))
@@ -101,9 +101,9 @@ class StudyValues:
         return initial_state(self.scenario, self.model, p, libration), p
 
     def linearised(self, names: Sequence[str], at: Sequence[float] | None = None):
-        """(x0, p, dx0, dp): the initial state (12,) and parameter vector with the k ``names``
+        """(x0, p, dx0, dp): the initial state (n_x,) and parameter vector with the k ``names``
         at the values ``at`` (default: the scenario's; the other values nominal), and their
-        derivatives (12, k) and (len(p), k) with respect to the names, per unit of each (per
+        derivatives (n_x, k) and (len(p), k) with respect to the names, per unit of each (per
         degree for the angles)."""
         names = self.require(names)
         if names not in self._linearisations:
@@ -113,4 +113,4 @@ class StudyValues:
                 "initial", [q], [x0, p, ca.jacobian(x0, q), ca.jacobian(p, q)])
         at = [self.nominal(name) for name in names] if at is None else list(at)
         x0, p, dx0, dp = (np.asarray(v, dtype=float) for v in self._linearisations[names](at))
-        return x0.ravel(), p.ravel(), dx0.reshape(12, -1), dp.reshape(p.size, -1)
+        return x0.ravel(), p.ravel(), dx0.reshape(x0.size, -1), dp.reshape(p.size, -1)
