@@ -161,10 +161,6 @@ def test_the_integrated_residual_costs_what_the_model_costs():
     doubled both, and the fig07 build time, before they were substituted together)."""
     import casadi as ca
 
-    from tether_ocp.dynamics.base import Scaling
-    from tether_ocp.integrators.base import IntegratorSettings
-    from tether_ocp.integrators.integration import GridIntegrator
-
     from tether_ocp.integrators.oracle import _dae, _newton_jacobian
 
     scenario = tether_ocp.load_scenario(

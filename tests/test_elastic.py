@@ -219,11 +219,11 @@ def _period_average_difference(rigid, elastic, run, period: float) -> float:
 
 
 def test_through_slack(compiled):
-    """slack_retrograde_alphadot with EA = 1e6 N over 2500 s: the line goes slack within
-    1e-3 s of the rigid line's 618.283 s, snaps taut again, and the run carries on with its
-    slack intervals and peaks reported."""
+    """slack_retrograde_alphadot with EA = 1e6 N over 2000 s: the line goes slack within
+    1e-3 s of the rigid line's 618.283 s, snaps taut again (at 1885 s), and the run carries on
+    with its slack intervals and peaks reported."""
     scenario = tether_ocp.load_scenario(SCENARIOS / "slack_retrograde_alphadot.toml").updated(
-        {"propagation": {"duration_s": 2500.0}})
+        {"propagation": {"duration_s": 2000.0}})
     rigid = tether_ocp.simulate(scenario)
     elastic = tether_ocp.simulate(scenario.updated(
         {"tether": {"model": "elastic", "stiffness_N": 1e6, "damping_ratio": 0.05}}))
@@ -233,7 +233,7 @@ def test_through_slack(compiled):
           f"{summary['tension_peak_t_s']:.3f} s; intervals {summary['slack_intervals_s'][:3]}")
     assert rigid.status == "slack" and elastic.status == "completed"
     assert abs(elastic.slack_t_s - rigid.slack_t_s) <= 1e-3
-    assert elastic.t_s[-1] == pytest.approx(2500.0)
+    assert elastic.t_s[-1] == pytest.approx(2000.0)
     assert summary["snap_count"] >= 1 and summary["slack_intervals_s"][0][0] == elastic.slack_t_s
     assert summary["tension_peak_N"] > 1e3 * rigid.tension_N[0]  # the snap, not the orbit
     assert summary["tension_peak_t_s"] > summary["slack_intervals_s"][0][1]

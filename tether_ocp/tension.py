@@ -36,10 +36,6 @@ PEAK_TIME_TOL_S = 1e-6
 period (0.27 s for 0.5 mm Dyneema on 10 m), its curvature T omega^2, so that its value is
 good to ~1e-10 relative."""
 
-_FLAT = 1e-12
-"""Relative size of tension differences that are round-off: a bracket whose lowest
-possible value is not lower than the best by more than this is not refined."""
-
 Advance = Callable[[np.ndarray, np.ndarray, float, float], np.ndarray]
 """advance(x, p, t0, h) -> the state (n,) at t0 + h from x at t0 (e.g. a ``Stepper``)."""
 
@@ -130,12 +126,14 @@ def tension_extreme(model: "TetherDynamics", p: np.ndarray, samples: TensionSamp
                     advance: Advance, largest: bool = False) -> TensionMinimum:
     """The minimum (or, ``largest``, the maximum) of the continuous tension over the samples'
     span, refined from the samples as the module docstring says; its ``start`` is the index
-    of the origin its state was integrated from."""
+    of the origin its state was integrated from. A bracket is refined only if it could beat
+    the best found by more than the model's ``tension_resolution`` (relative to the largest
+    sample)."""
     sign = -1.0 if largest else 1.0
     values = sign * np.asarray(samples.tension, dtype=float)
     k_low = int(np.argmin(values))
     best = _at_sample(p, samples, advance, k_low)
-    flat = _FLAT * float(np.max(np.abs(values)))
+    flat = model.tension_resolution * float(np.max(np.abs(values)))
     for k, lowest in sorted(_brackets(values), key=lambda bracket: bracket[1]):
         if lowest >= sign * best.tension_N - flat:
             continue

@@ -66,6 +66,8 @@ class TetherDynamics(Protocol):
         transitions and kinks, for the one-step integrators
         (:mod:`tether_ocp.integrators.runge_kutta`).
     invariants : what :meth:`invariant_errors` returns, in order.
+    tension_resolution : relative tension differences the extremes of the continuous tension
+        need not resolve (:func:`tether_ocp.tension.tension_extreme`).
     slack_is_terminal : True if the model stops being physics at T <= 0 (the rigid line):
         slack is then an error or a stop; False if it carries on through slack (the
         elastic line, whose slack and retaut are ordinary events of ``regime_expr``).
@@ -87,6 +89,7 @@ class TetherDynamics(Protocol):
 
     name: ClassVar[str]
     slack_is_terminal: ClassVar[bool]
+    tension_resolution: ClassVar[float]
     invariants: tuple[Invariant, ...]
 
     def identity(self, function: ca.Function) -> str:

@@ -83,6 +83,11 @@ class ElasticTether:
     """
 
     name: ClassVar[str] = "elastic"
+    tension_resolution: ClassVar[float] = 1e-6
+    """Tension differences (relative to the largest) the extremes need not resolve: a taut
+    undamped line rings at its mode, with two near-equal extremes per period (fig03 with
+    the default static stretch: 2e-12 N of ripple on 1.4e-4 N, 4400 brackets in 600 s, 15 s
+    to refine at 1e-12 instead of 0.1 s); 1e-6 of a load is far below any design margin."""
     slack_is_terminal: ClassVar[bool] = False
     layout = "elastic"
     invariants = (

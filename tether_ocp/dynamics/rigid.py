@@ -81,6 +81,8 @@ class RigidTether:
     """
 
     name: ClassVar[str] = "rigid"
+    tension_resolution: ClassVar[float] = 1e-12
+    """Tension differences (relative) that are round-off: the extremes are exact to this."""
     slack_is_terminal: ClassVar[bool] = True
     invariants = (
         Invariant("length_error_m", "m", LENGTH_DRIFT_LIMIT, "the tether length |d| - L(t)",
