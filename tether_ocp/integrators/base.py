@@ -134,6 +134,10 @@ def _reason(message: str) -> str:
     from tether_ocp.integrators.registry import METHODS
 
     for line in message.splitlines():
+        if "IDA_ERR_FAIL" in line or "CV_ERR_FAILURE" in line:
+            return (f"integration failed: {line.strip()}: the error test failed repeatedly or "
+                    "the step fell to its minimum; loosen [propagation] rtol or choose "
+                    "another [propagation] integrator")
         if "IDA_" in line or "CV_" in line or line.startswith(tuple(f"{m}:" for m in METHODS)):
             return f"integration failed: {line.strip()}"
     return "integration failed: " + message.strip().splitlines()[-1]
