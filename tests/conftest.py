@@ -2,7 +2,8 @@
 
 The suite builds hundreds of model variants; compiling each to C would cost far more
 than it saves, so tests run CasADi's virtual machine unless a test switches the
-compiled path on itself (the ``compiling`` fixture, with its own cache directory).
+compiled path on itself (the ``compiling`` fixture, with its own cache directory, or
+``shared_cache``, one for the session).
 """
 
 import os
@@ -10,6 +11,13 @@ import os
 import pytest
 
 os.environ.setdefault("TETHER_OCP_COMPILE", "0")
+
+
+@pytest.fixture(scope="session")
+def shared_cache(tmp_path_factory):
+    """A compiled-code cache, empty at the start of the session, for the tests that share
+    what they compile (the elastic line's tests and the notebook that runs it)."""
+    return tmp_path_factory.mktemp("shared_cache")
 
 
 @pytest.fixture

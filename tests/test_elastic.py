@@ -41,14 +41,14 @@ OMEGA = math.sqrt(K / M_RED)
 
 
 @pytest.fixture(scope="module")
-def compiled(tmp_path_factory):
-    """The compiled path with an empty cache shared by this module's tests (as ``compiling``,
-    but the line's integrators are compiled once)."""
+def compiled(shared_cache):
+    """The compiled path with the session's shared cache (as ``compiling``, but the line's
+    integrators are compiled once: notebook 04 loads them too)."""
     from tether_ocp.integrators import compiled as compiled_code
 
     with pytest.MonkeyPatch.context() as patch:
         patch.setenv("TETHER_OCP_COMPILE", "1")
-        patch.setenv("TETHER_OCP_CACHE", str(tmp_path_factory.mktemp("cache")))
+        patch.setenv("TETHER_OCP_CACHE", str(shared_cache))
         patch.delenv("TETHER_OCP_CC", raising=False)
         if compiled_code.compiler() is None:
             pytest.skip("no C compiler on this machine")
@@ -218,15 +218,18 @@ def _period_average_difference(rigid, elastic, run, period: float) -> float:
                  / np.max(np.abs(rigid_run.tension_N)))
 
 
-def test_through_slack(compiled):
-    """slack_retrograde_alphadot with EA = 1e6 N over 2000 s: the line goes slack within
-    1e-3 s of the rigid line's 618.283 s, snaps taut again (at 1885 s), and the run carries on
-    with its slack intervals and peaks reported."""
+@pytest.mark.parametrize("stiffness", [
+    pytest.param(1e6, marks=pytest.mark.slow),  # 25 s: 1.3e6 samples of the 163 rad/s mode
+    2e4])
+def test_through_slack(compiled, stiffness):
+    """slack_retrograde_alphadot with EA = 1e6 N (and the shipped 2e4 N) over 2000 s: the
+    line goes slack within 1e-3 s of the rigid line's 618.283 s, snaps taut again (at
+    1885 s), and the run carries on with its slack intervals and peaks reported."""
     scenario = tether_ocp.load_scenario(SCENARIOS / "slack_retrograde_alphadot.toml").updated(
         {"propagation": {"duration_s": 2000.0}})
     rigid = tether_ocp.simulate(scenario)
     elastic = tether_ocp.simulate(scenario.updated(
-        {"tether": {"model": "elastic", "stiffness_N": 1e6, "damping_ratio": 0.05}}))
+        {"tether": {"model": "elastic", "stiffness_N": stiffness, "damping_ratio": 0.05}}))
     summary = elastic.summary()
     print(f"\nthrough slack: rigid {rigid.slack_t_s!r} s, elastic {elastic.slack_t_s!r} s; "
           f"{summary['snap_count']} snaps, peak {summary['tension_peak_N']:.4g} N at "
@@ -301,6 +304,7 @@ def test_sensitivity_is_refused_in_one_line():
         tether_ocp.tension_sensitivity(tether_ocp.load_scenario(SNAP))
 
 
+@pytest.mark.slow  # 12 s, most of it compiling CVODES's sensitivities of the line
 def test_the_minimums_derivative_on_the_taut_line(compiled):
     """The derivatives the envelope steps on, for the elastic line (integrated in its taut
     regime): d T_min / d alpha_dot over 600 s of the baseline against central differences

@@ -15,14 +15,14 @@ NOTEBOOKS = sorted((ROOT / "notebooks").glob("*.ipynb"))
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
-def test_notebook_runs_top_to_bottom(path, tmp_path, monkeypatch):
+def test_notebook_runs_top_to_bottom(path, tmp_path, monkeypatch, shared_cache):
     copy = tmp_path / path.name
     shutil.copy(path, copy)
     monkeypatch.setenv("TETHER_OCP_SCENARIOS", str(ROOT / "scenarios"))
     notebook = nbformat.read(copy, as_version=4)
     if notebook.metadata.get("tether_ocp", {}).get("compiled"):  # too slow interpreted
         monkeypatch.setenv("TETHER_OCP_COMPILE", "1")
-        monkeypatch.setenv("TETHER_OCP_CACHE", str(tmp_path / "cache"))
+        monkeypatch.setenv("TETHER_OCP_CACHE", str(shared_cache))
     NotebookClient(notebook, timeout=900, kernel_name="python3",
                    resources={"metadata": {"path": str(tmp_path)}}).execute()
     errors = [output for cell in notebook.cells if cell.cell_type == "code"
