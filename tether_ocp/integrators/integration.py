@@ -149,8 +149,8 @@ def auto_method(model: TetherDynamics) -> str:
 
     Measured over 12 h (README, "Choosing an integrator"; medians over 32 ulp-perturbed
     runs): on fig05 taylor at 1e-14 has a tension error of 1.6e-11 in 4 ms where IDAS at
-    3e-13 has 1.7e-7 in 150 ms; on fig07 dop853 at 1e-14 has 7e-12 and 1.6 um (centre of
-    mass) in 93 ms where IDAS has 1.4e-9 and 5.4 cm in 131 ms. On the elastic line over one
+    3e-13 has 1.7e-7 in 150 ms; on fig07 dop853 at 1e-14 has 8.8e-12 and 1.4 um (centre of
+    mass) in 82 ms where IDAS has 1.4e-9 and 5.4 cm in 131 ms. On the elastic line over one
     orbit (benchmarks/elastic_integrators.py) taylor at 1e-12 is the only method within 1e-9
     of the tension on slack_snap_elastic, in 0.98 s. Taylor is kept to central
     gravity because its recurrences cost order^2 per operation: on a geopotential the

@@ -32,7 +32,7 @@ from tether_ocp.integrators.taylor import (require_recurrences, taylor, taylor_e
 ONE_STEP_RTOL = 1e-14
 """Relative tolerance of dop853 and taylor when none is named. 12 h against the package's
 best reference (dop853 at 1e-15 for fig07, taylor at 1e-16 for fig05), worst of 16 starts a
-few ulps apart on both libm paths: dop853 fig07 tension 1.4e-11, centre of mass 3.9 um;
+few ulps apart on both libm paths: dop853 fig07 tension 3.5e-11, centre of mass 4.7 um;
 taylor fig05 tension 3.8e-11 (README table)."""
 
 RTOL_FLOOR = 1e-18
