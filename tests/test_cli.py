@@ -87,6 +87,16 @@ def test_bad_override_names_the_key(override, key, capsys):
     assert key in capsys.readouterr().err
 
 
+def test_overrides_are_validated_together(capsys):
+    """An elastic line needs its stiffness: the two may come in separate --set options."""
+    baseline = next(p for p in SCENARIOS if p.stem == "fig03_baseline_400km")
+    status = main(["run", str(baseline), "--summary", "--set", 'tether.model="elastic"',
+                   "--set", "tether.stiffness_N=2e4", "--set", "propagation.duration_s=20"])
+    summary = json.loads(capsys.readouterr().out)
+    assert status == EXIT_OK and summary["tether_model"] == "elastic"
+    assert summary["stretch_max_m"] == pytest.approx(0.1439e-3 / 2000, rel=1e-3)  # T0 / k
+
+
 def test_integrator_that_cannot_take_the_model_is_one_line(capsys):
     """taylor on the perturbed fig07 model: refused before any build, naming the key."""
     path = next(p for p in SCENARIOS if p.stem == "fig07_perturbed_baseline")

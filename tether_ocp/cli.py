@@ -44,6 +44,7 @@ from tether_ocp.deployment.verification import TRAJECTORY_COLUMNS
 from tether_ocp.integrators.cache import CacheError
 from tether_ocp.integrators.base import IntegrationError
 from tether_ocp.scenario import ScenarioError, load_scenario, parse_override
+from tether_ocp.scenario.build import deep_merge
 from tether_ocp.simulation import SlackTetherError, compare_correction, simulate
 
 EXIT_OK, EXIT_ERROR, EXIT_SLACK, EXIT_VIOLATED, EXIT_INTERRUPTED = 0, 1, 3, 4, 130
@@ -211,10 +212,12 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _load(args: argparse.Namespace):
-    scenario = load_scenario(args.scenario)
+    """The scenario with every ``--set`` merged in and validated together (a key that needs
+    another, such as an elastic line's stiffness, may come in a later one)."""
+    changes: dict = {}
     for text in args.overrides:
-        scenario = scenario.updated(parse_override(text))
-    return scenario
+        deep_merge(changes, parse_override(text))
+    return load_scenario(args.scenario, changes or None)
 
 
 class _Progress(logging.Handler):
