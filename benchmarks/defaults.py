@@ -123,14 +123,15 @@ def main(argv=None) -> int:
         cases[case] = {"reference": {"method": reference_method[0],
                                      "rtol": reference_method[1]}, "rows": rows}
     results = {"host": {"python": platform.python_version(), "machine": platform.machine(),
-                        "processor": _processor(), "no_fma_path": NO_FMA},
+                        "processor": processor(), "no_fma_path": NO_FMA},
                "cases": cases}
     args.out.write_text(json.dumps(results, indent=1))
     print(f"wrote {args.out}")
     return 0
 
 
-def _processor() -> str:
+def processor() -> str:
+    """The host's processor model and whether it has FMA (glibc's libm path)."""
     try:
         lines = Path("/proc/cpuinfo").read_text().splitlines()
     except OSError:

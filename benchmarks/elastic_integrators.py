@@ -68,8 +68,7 @@ SCENARIOS = HERE.parent / "scenarios"
 
 CASES = {  # scenario file, changes to it (the duration is set by --orbits), summary peak
     "slack_snap": ("slack_snap_elastic.toml", {}, True),
-    # no summary: on a constant tension every sample's round-off wiggle is a local extremum
-    # that simulate's tension_extreme refines (~10 s per 0.15 orbit at rtol 1e-12)
+    # no summary: the tension is constant to its ripple, so its peak's time means nothing
     "taut": ("fig03_baseline_400km.toml", {"tether": {"model": "elastic", "stiffness_N": 2.0e4}},
              False),
 }
@@ -320,8 +319,11 @@ def main(argv=None) -> int:
             "equal_accuracy": [_fastest(rows, target) for target in TARGETS],
         }
     elapsed = time.perf_counter() - started
+    sys.path.insert(0, str(HERE))
+    from defaults import processor  # the host's description, as the defaults benchmark's
+
     results = {"host": {"python": platform.python_version(), "casadi": casadi.__version__,
-                        "machine": platform.machine(), "processor": _processor(),
+                        "machine": platform.machine(), "processor": processor(),
                         "cpus": os.cpu_count(), "load_1min_before": load_before,
                         "load_1min_after": os.getloadavg()[0]},
                "package": {"path": str(Path(tether_ocp.__file__).parent),
@@ -354,15 +356,6 @@ def _commit(folder: Path) -> str | None:
     except (OSError, subprocess.CalledProcessError):
         return None
     return head + ("+dirty" if dirty else "")
-
-
-def _processor() -> str:
-    try:
-        lines = Path("/proc/cpuinfo").read_text().splitlines()
-    except OSError:
-        return platform.processor()
-    names = [line.split(":", 1)[1].strip() for line in lines if line.startswith("model name")]
-    return names[0] if names else platform.processor()
 
 
 if __name__ == "__main__":
