@@ -197,15 +197,13 @@ def test_the_stiff_limit(compiled):
 def _period_average_difference(rigid, elastic, run, period: float) -> float:
     """The largest |mean T_elastic - mean T_rigid| over one line period after every 50th
     output, over the rigid line's peak tension (both sampled 64 times a period)."""
-    from tether_ocp.integrators.integration import Stepper as _Stepper
-
     rigid.build()
     rigid_run = rigid.run(rigid.x0)
     window = {}
     for name, propagator, states in (("rigid", rigid, rigid_run.states),
                                      ("elastic", elastic, run.states)):
         model, p = propagator.model, propagator.p
-        stepper = _Stepper(model, propagator.settings,
+        stepper = Stepper(model, propagator.settings,
                            model.state_scales(propagator.x0, p), outputs=64)
         means = []
         for k in range(0, len(propagator.grid) - 1, 50):

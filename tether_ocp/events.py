@@ -112,15 +112,20 @@ def propagate_through_events(model: "TetherDynamics", tension: Callable, scan, s
                   tension(sub_t[None, :j], sub_x[:j].T, p) if j else np.zeros((1, 0)),
                   len(origin_times) - 1)
 
+            def state_after(dt: float) -> np.ndarray:
+                return np.asarray(step(before_x, p, before_t, dt))
+
             def g_after(dt: float) -> float:
-                return float(regime(before_t + dt, step(before_x, p, before_t, dt), p))
+                return float(regime(before_t + dt, state_after(dt), p))
 
             span = float(sub_t[j]) - before_t
             dt = brentq(g_after, 0.0, span, xtol=EVENT_TIME_TOL_S / 2, rtol=4 * np.finfo(float).eps)
-            while (g_after(dt) > 0) == taut and dt < span:  # to the new regime's side
-                dt = min(dt + EVENT_TIME_TOL_S / 2, span)
+            x = state_after(dt)
+            while (float(regime(before_t + dt, x, p)) > 0) == taut and dt < span:
+                dt = min(dt + EVENT_TIME_TOL_S / 2, span)  # to the new regime's side
+                x = state_after(dt)
             taut = not taut
-            t, x = before_t + dt, model.in_regime(step(before_x, p, before_t, dt), taut)
+            t, x = before_t + dt, model.in_regime(x, taut)
             events.append(Event(t, "retaut" if taut else "slack", x))
             origin_times.append(t)
             origin_states.append(x)
@@ -167,7 +172,7 @@ class Snap:
 
 
 def find_snaps(model: "TetherDynamics", p: np.ndarray, events: list[Event],
-          samples: TensionSamples, advance, t_end: float) -> list[Snap]:
+               samples: TensionSamples, advance, t_end: float) -> list[Snap]:
     """Every retaut of ``events`` with the peak of the continuous tension over the taut phase
     it starts (to its slack event, or ``t_end``), refined from the phase's ``samples``
     (:func:`tether_ocp.tension.tension_extreme`)."""

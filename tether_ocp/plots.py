@@ -210,7 +210,7 @@ def _draw_histories(axes, trajectory: Trajectory, heading: str) -> None:
         _honest_limits(ax, values, resolution, unit)
         ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)
-        if trajectory.tether_model != "rigid":
+        if trajectory.through_slack:
             for start, end in trajectory.slack_intervals():
                 ax.axvspan(start / 3600.0, (trajectory.t_s[-1] if end is None else end) / 3600.0,
                            color="tab:red", alpha=0.15, lw=0)
@@ -219,7 +219,7 @@ def _draw_histories(axes, trajectory: Trajectory, heading: str) -> None:
     minimum = trajectory.tension_minimum
     axes[0].plot(minimum.t_s / 3600.0, minimum.tension_N * 1e3, "v", color="tab:red", ms=5,
                  label=f"minimum {minimum.tension_N * 1e3:.4g} mN")
-    if trajectory.tether_model != "rigid":
+    if trajectory.through_slack:
         peak, largest = trajectory.tension_peak, float(np.max(tension_mN))
         axes[0].plot(peak.t_s / 3600.0, peak.tension_N * 1e3, "^", color="tab:purple", ms=5,
                      label=f"peak {peak.tension_N * 1e3:.4g} mN")

@@ -244,8 +244,10 @@ class Propagator:
         start = time.perf_counter()
         model, settings, prop = self.model, self.settings, self.scenario.propagation
         own = Scaling.at_initial_state(model, self.x0, self.p)
-        if not model.slack_is_terminal:  # integrated between its events: no grid integrator
-            pass
+        if not model.slack_is_terminal:  # integrated between its events: the samples
+            count = scan_count(model.regime_period_s(self.p), prop.output_step_s)
+            self._scan = Stepper(model, settings, own, outputs=count)
+            self.builds.append(self._scan.build_info)
         elif prop.state_correction == "off":
             self._grid_integrator = GridIntegrator(model, settings, self.grid, own)
             self.builds.append(self._grid_integrator.build_info)
@@ -259,10 +261,6 @@ class Propagator:
                 self.builds.append(self._steppers[n].build_info)
         self._stepper = Stepper(model, settings, own)  # between outputs: slack, minimum tension
         self.builds += [self._stepper.build_info, compiled_tension(model)[1]]
-        if not model.slack_is_terminal:  # the samples between outputs of its regime events
-            count = scan_count(model.regime_period_s(self.p), self.scenario.propagation.output_step_s)
-            self._scan = Stepper(model, settings, own, outputs=count)
-            self.builds.append(self._scan.build_info)
         self.build_s += time.perf_counter() - start
 
     def _correction_every(self) -> int:

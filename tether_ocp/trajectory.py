@@ -62,7 +62,8 @@ class Trajectory:
     events : a line that carries on through slack: its slack and retaut events
         (:class:`tether_ocp.events.Event`), in time order; ``snaps`` its retauts with each
         taut phase's peak tension (:class:`tether_ocp.events.Snap`).
-    tether_model : the model's name (``[tether] model``).
+    tether_model : the model's name (``[tether] model``); ``through_slack`` whether it carries
+        on through slack (its slack and retaut are events) rather than ending there.
     steps, wall_s, build_s : integrator steps, integration and set-up wall times (s);
         ``build_s`` includes compiling or loading the compiled functions.
     corrections : with state correction, per output: ``newton_iterations``,
@@ -103,6 +104,7 @@ class Trajectory:
     events: list = field(default_factory=list)
     snaps: list = field(default_factory=list)
     tether_model: str = "rigid"
+    through_slack: bool = False
 
     def __getattr__(self, name: str) -> np.ndarray:
         """The tether model's own columns as attributes (``length_error_m``, ``stretch_m``)."""
@@ -189,6 +191,7 @@ class Trajectory:
                   "layout": prop.layout, "state_correction": prop.state_correction,
                   "cache_hit": cache_hit},
             r_cm_m=r_cm, events=events, snaps=snapped, tether_model=model.name,
+            through_slack=not model.slack_is_terminal,
         )
 
     # ------------------------------------------------------------------ tables
@@ -215,7 +218,7 @@ class Trajectory:
         table = self.columns()
         units = {**self.extra_units, **UNITS}
         others = {}
-        if self.tether_model != "rigid":
+        if self.through_slack:
             intervals = np.array([[start, np.nan if end is None else end]
                                   for start, end in self.slack_intervals()]).reshape(-1, 2)
             others = {"event_t_s": ("event", np.array([e.t_s for e in self.events]), "s"),
@@ -259,8 +262,8 @@ class Trajectory:
             "angular_momentum_rel_drift": momentum_drift,
             "slack_t_s": None if self.slack_t_s is None else float(self.slack_t_s),
             "slack_intervals_s": self.slack_intervals(),
-            "snap_count": None if self.tether_model == "rigid" else len(self.snaps),
-            "snaps": None if self.tether_model == "rigid" else [
+            "snap_count": len(self.snaps) if self.through_slack else None,
+            "snaps": None if not self.through_slack else [
                 {"t_s": snap.t_s, "speed_m_s": snap.speed_m_s, "tension_peak_N": snap.peak_N,
                  "tension_peak_t_s": snap.peak_t_s} for snap in self.snaps],
             **self._correction_summary(),
@@ -274,7 +277,7 @@ class Trajectory:
     def slack_intervals(self) -> list[list[float | None]]:
         """[start, end] (s) of each slack phase, end None if still slack at the end; a rigid
         line's validity ends at its first slack, so it has at most one, open."""
-        if self.tether_model == "rigid" or not self.events:
+        if not self.through_slack or not self.events:
             return [] if self.slack_t_s is None else [[float(self.slack_t_s), None]]
         return slack_intervals(self.events, float(self.t_s[-1]))
 
@@ -304,13 +307,12 @@ class Trajectory:
 
     def _line_summary(self) -> dict[str, Any]:
         """The rigid line's constraint errors, the elastic line's stretch (None for the other)."""
-        rigid = self.tether_model == "rigid"
         largest = {name: float(np.max(np.abs(values))) for name, values in self.extra.items()}
         stretch = self.extra.get("stretch_m")
         return {"length_error_max_m": largest.get("length_error_m"),
                 "constraint_rate_error_max_m_s": largest.get("rate_error_m_s"),
-                "stretch_min_m": None if rigid else float(stretch.min()),
-                "stretch_max_m": None if rigid else float(stretch.max())}
+                "stretch_min_m": None if stretch is None else float(stretch.min()),
+                "stretch_max_m": None if stretch is None else float(stretch.max())}
 
     def _correction_summary(self) -> dict[str, Any]:
         names = {"correction_newton_iters_max": "newton_iterations",

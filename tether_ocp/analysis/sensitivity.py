@@ -39,6 +39,7 @@ from tether_ocp.analysis.values import LIBRATION_VALUES, StudyValues
 from tether_ocp.integrators.buffered import BufferedFunction
 from tether_ocp.integrators.compiled import DERIVATIVE_FLAGS, all_cached, cached
 from tether_ocp.dynamics.base import Scaling, TetherDynamics
+from tether_ocp.dynamics.registry import MODELS
 from tether_ocp.integrators.base import IntegratorSettings
 from tether_ocp.integrators.integration import GridIntegrator, Stepper
 from tether_ocp.integrators.oracle import physical_indices
@@ -182,10 +183,10 @@ class SensitivityPropagator:
 
 
 def require_rigid(scenario: Scenario) -> None:
-    """ScenarioError unless the scenario's tether is the rigid line: the derivatives are
-    integrated along one smooth regime, and an elastic line's slack and retaut events
-    would need the derivatives' jumps there, which are not provided."""
-    if scenario.tether.model != "rigid":
+    """ScenarioError unless the scenario's tether ends at slack (the rigid line): the
+    derivatives are integrated along one smooth regime, and the slack and retaut events of a
+    line that carries on would need the derivatives' jumps there, which are not provided."""
+    if not MODELS[scenario.tether.model].slack_is_terminal:
         raise ScenarioError(
             f"{scenario.source}: derivatives through the {scenario.tether.model} line's slack "
             "and retaut events are not provided: use [tether] model = \"rigid\" for the "
