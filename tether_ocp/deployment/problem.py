@@ -1,17 +1,22 @@
-"""The deployment problem: what is to be designed, apart from how it is discretised or solved.
+"""The length manoeuvre: what is to be designed, apart from how it is discretised or solved.
 
-Find the length profile L(t) on [0, t_f], driven by its jerk L''' (L, L', L'' are states),
-that (DESIGN.md "Deployment physics"; the scenario's [deployment] table)
+Find the length profile L(t) on [0, t_f] (L, L', L'' continuous) that (DESIGN.md
+"Deployment physics"; the scenario's [deployment] table)
 
-    starts at L(0) = L0, L'(0) = the ejection speed, from the scenario's orbit and libration,
-    ends at L(t_f) = L_f, L'(t_f) = L''(t_f) = 0 with abs(alpha), abs(beta), abs(alpha'),
-        abs(beta') at t_f within their bounds (rates relative to the local frame),
-    keeps 0 < L <= L_f, abs(L') <= max rate, abs(L'') <= max acceleration,
-        abs(L''') <= max jerk, and the tension >= the margin throughout,
+    starts at L(0) = L0, L'(0) = the initial rate (a deployment's ejection speed), from
+        the scenario's orbit and libration,
+    ends at L(t_f) = L_f, L'(t_f) = the final rate, L''(t_f) = 0, with abs(alpha), abs(beta), abs(alpha'), abs(beta') at t_f within
+        their bounds (rates relative to the local frame),
+    keeps the minimum length <= L <= the maximum, abs(L') <= max rate, abs(L'') <= max
+        acceleration, abs(L''') <= max jerk, and margin <= tension <= ceiling throughout,
 
 under the scenario's own dynamics (:mod:`tether_ocp.deployment.dynamics`), minimising t_f
 ("min-time") or the integral of L''^2 over a t_f fixed at the [propagation] duration
-("min-effort").
+("min-effort"). L_f above L0 is a deployment, below it a retrieval, equal to it libration
+damping. A manoeuvre that ends at rest ends with the tension its final state gives: at
+most m_red L_f ((n + w)^2 + w^2 + 2 n^2), m_red = m1 m2/(m1 + m2) and w the final rate
+bound, near the local vertical under point-mass gravity; a retrieval to a few decimetres
+cannot keep a margin above that (:func:`~tether_ocp.deployment.solve.statement_conflict`).
 """
 
 from __future__ import annotations
@@ -62,25 +67,25 @@ class DeploymentProblem:
     def initial_state(self) -> np.ndarray:
         """x0 (12,), relative layout: the scenario's orbit and libration, |d| = L0, L'(0)."""
         s = self.settings
-        return self.dynamics.initial_state(s.initial_length_m, s.ejection_speed_m_s)
+        return self.dynamics.initial_state(s.initial_length_m, s.initial_rate_m_s)
 
     @cached_property
     def state_scale(self) -> np.ndarray:
-        """(12,) the size of each state, in its unit: |r_cm|, |v_cm|, L_f and
-        max(rate limit, L_f n) for d', so that x / scale is O(1)."""
+        """(12,) the size of each state, in its unit: |r_cm|, |v_cm|, the longest
+        length allowed, and max(rate limit, that length times n) for d', so that x / scale is O(1)."""
         s, x0 = self.settings, self.initial_state
-        swing = max(s.max_rate_m_s, s.final_length_m * self.dynamics.mean_motion_rad_s)
-        return np.repeat([np.linalg.norm(x0[0:3]), np.linalg.norm(x0[3:6]), s.final_length_m,
+        swing = max(s.max_rate_m_s, s.max_length_m * self.dynamics.mean_motion_rad_s)
+        return np.repeat([np.linalg.norm(x0[0:3]), np.linalg.norm(x0[3:6]), s.max_length_m,
                           swing], 3)
 
     def propagate(self, times_s: np.ndarray, acceleration) -> tuple[np.ndarray, np.ndarray]:
-        """The dynamics from the initial state, L(0) and the ejection speed, driven by
+        """The dynamics from the initial state, L(0) and L'(0), driven by
         L'' = acceleration(t, x, L, L') (:meth:`DeploymentDynamics.propagate`, the states
-        scaled by :attr:`state_scale`, L_f and the rate limit)."""
+        scaled by :attr:`state_scale`, the longest length and the rate limit)."""
         s = self.settings
-        scale = np.concatenate([self.state_scale, [s.final_length_m, s.max_rate_m_s]])
+        scale = np.concatenate([self.state_scale, [s.max_length_m, s.max_rate_m_s]])
         return self.dynamics.propagate(self.initial_state, times_s, acceleration,
-                                       s.initial_length_m, s.ejection_speed_m_s, scale)
+                                       s.initial_length_m, s.initial_rate_m_s, scale)
 
     @property
     def final_libration_bounds(self) -> np.ndarray:
@@ -91,7 +96,7 @@ class DeploymentProblem:
 
     @property
     def ejection_time_s(self) -> float | None:
-        """L0 / L'(0), s: the time scale on which the short tether's rotation and tension
-        change right after the ejection (None without an ejection speed)."""
+        """L0 / abs(L'(0)), s: the time scale on which the short tether's rotation and
+        tension change right after the start (None when it starts at rest)."""
         s = self.settings
-        return s.initial_length_m / s.ejection_speed_m_s if s.ejection_speed_m_s > 0 else None
+        return s.initial_length_m / abs(s.initial_rate_m_s) if s.initial_rate_m_s else None

@@ -77,7 +77,7 @@ class KnotProfile:
             raise ProfileError(f"length_m at knot {k + 1} is {length[k]:g}: must be > 0")
         self._knots = np.column_stack(columns)
         self._knots.setflags(write=False)
-        self._coefficients = np.column_stack(_quintic_coefficients(
+        self._coefficients = np.column_stack(quintic_coefficients(
             t[:-1], t[1:], length[:-1], length[1:], rate[:-1], rate[1:], accel[:-1], accel[1:]))
         # the knots are parameters, so a compiled model serves every profile of as many knots
         self.parameters = tuple(
@@ -124,7 +124,7 @@ class KnotProfile:
         the piece's own."""
         t0, length, rate, accel = ([p[_knot_name(k, column)] for k in range(len(self._knots))]
                                    for column in PROFILE_COLUMNS)
-        pieces = [_quintic_coefficients(t0[k], t0[k + 1], length[k], length[k + 1], rate[k],
+        pieces = [quintic_coefficients(t0[k], t0[k + 1], length[k], length[k + 1], rate[k],
                                         rate[k + 1], accel[k], accel[k + 1])
                   for k in range(len(t0) - 1)]
         # the pieces, then the constant after the last knot
@@ -231,7 +231,7 @@ def _knot_name(k: int, column: str) -> str:
     return f"knot{k}_{column}"
 
 
-def _quintic_coefficients(t0, t1, l0, l1, d0, d1, a0, a1) -> tuple:
+def quintic_coefficients(t0, t1, l0, l1, d0, d1, a0, a1) -> tuple:
     """The coefficients a0..a5 of the quintic in s = (t - t0)/(t1 - t0) with the values,
     first and second derivatives (l, d, a) at both ends; elementwise arithmetic only, so
     it takes numbers, numpy arrays (one piece per element) or CasADi symbols."""

@@ -172,7 +172,12 @@ def _line_keys(raw: dict, source: str) -> dict:
             "initial_stretch_m": raw.get("initial_stretch_m")}
 
 
-def _build_deployment(raw: dict, tether_length_m: float | None, source: str) -> Deployment:
+LENGTH_FLOOR = 1e-3
+"""Without ``min_length_m``, L is kept >= LENGTH_FLOOR times the shorter of L0 and L_f."""
+
+
+def _build_deployment(raw: dict, tether_length_m: float | None, libration: dict,
+                      source: str) -> Deployment:
     final = raw.get("final_length_m", tether_length_m)
     if final is None:
         raise ScenarioError(f"{source}: missing key [deployment] final_length_m (or give "
@@ -182,23 +187,83 @@ def _build_deployment(raw: dict, tether_length_m: float | None, source: str) -> 
         raise error(source, "deployment", "final_length_m", final,
                      f"must equal [tether] length_m ({tether_length_m:g} m) when both are "
                      "given")
-    if not raw["initial_length_m"] < final:
-        raise error(source, "deployment", "initial_length_m", raw["initial_length_m"],
-                     f"must be below the final length ({final:g} m)")
-    if raw["ejection_speed_m_s"] > raw["max_rate_m_s"]:
-        raise error(source, "deployment", "ejection_speed_m_s", raw["ejection_speed_m_s"],
-                     f"exceeds [deployment] max_rate_m_s = {raw['max_rate_m_s']:g}: the spool "
-                     "limit would be broken at the start")
+    initial = raw["initial_length_m"]
+    manoeuvre = ("deployment" if final > initial else
+                 "retrieval" if final < initial else "damping")
+    if manoeuvre == "damping" and not any(libration.values()):
+        raise error(source, "deployment", "final_length_m", final,
+                    "equals initial_length_m and [libration] starts at rest on the local "
+                    "vertical: nothing to deploy, retrieve or damp (give a [libration] start "
+                    "to damp it)")
+    rate = _initial_rate(raw, manoeuvre, source)
+    max_rate = raw["max_rate_m_s"]
+    for key, value in (("ejection_speed_m_s" if "ejection_speed_m_s" in raw
+                        else "initial_rate_m_s", rate), ("final_rate_m_s", raw["final_rate_m_s"])):
+        if abs(value) > max_rate:
+            raise error(source, "deployment", key, value,
+                         f"exceeds [deployment] max_rate_m_s = {max_rate:g}: the spool limit "
+                         "would be broken at the " + ("start" if key != "final_rate_m_s"
+                                                      else "end"))
+    if manoeuvre == "deployment" and raw["final_rate_m_s"] < 0:
+        raise error(source, "deployment", "final_rate_m_s", raw["final_rate_m_s"],
+                     "must be >= 0 for a deployment (L_f is its longest length)")
+    if manoeuvre == "retrieval" and raw["final_rate_m_s"] > 0:
+        raise error(source, "deployment", "final_rate_m_s", raw["final_rate_m_s"],
+                     "must be <= 0 for a retrieval (L_f is its shortest length)")
+    shortest, longest = min(initial, final), max(initial, final)
+    low = raw.get("min_length_m", LENGTH_FLOOR * shortest)
+    high = raw.get("max_length_m", longest)
+    if not low < high:
+        raise error(source, "deployment", "min_length_m", low,
+                     f"must be below max_length_m = {high:g}")
+    if low > shortest:
+        raise error(source, "deployment", "min_length_m", low,
+                     f"must be <= the shorter of initial_length_m and final_length_m "
+                     f"({shortest:g} m)")
+    if high < longest:
+        raise error(source, "deployment", "max_length_m", high,
+                     f"must be >= the longer of initial_length_m and final_length_m "
+                     f"({longest:g} m)")
+    ceiling = raw.get("max_tension_N")
+    if ceiling is not None and ceiling <= raw["tension_margin_N"]:
+        raise error(source, "deployment", "max_tension_N", ceiling,
+                     f"must be above tension_margin_N = {raw['tension_margin_N']:g}")
+    if raw["max_intervals"] < raw["intervals"]:
+        raise error(source, "deployment", "max_intervals", raw["max_intervals"],
+                     f"must be >= intervals = {raw['intervals']}")
     return Deployment(
-        initial_length_m=raw["initial_length_m"], ejection_speed_m_s=raw["ejection_speed_m_s"],
-        final_length_m=final, max_rate_m_s=raw["max_rate_m_s"],
-        max_accel_m_s2=raw["max_accel_m_s2"], max_jerk_m_s3=raw["max_jerk_m_s3"],
-        tension_margin_N=raw["tension_margin_N"],
+        initial_length_m=initial, initial_rate_m_s=rate, final_length_m=final,
+        final_rate_m_s=raw["final_rate_m_s"], min_length_m=low, max_length_m=high,
+        max_rate_m_s=max_rate, max_accel_m_s2=raw["max_accel_m_s2"],
+        max_jerk_m_s3=raw["max_jerk_m_s3"], tension_margin_N=raw["tension_margin_N"],
+        max_tension_N=ceiling,
         final_alpha_max_rad=math.radians(raw["final_alpha_max_deg"]),
         final_beta_max_rad=math.radians(raw["final_beta_max_deg"]),
         final_rate_max_rad_s=raw["final_rate_max_rad_s"],
         objective=raw["objective"], intervals=raw["intervals"],
+        max_intervals=raw["max_intervals"],
     )
+
+
+def _initial_rate(raw: dict, manoeuvre: str, source: str) -> float:
+    """L'(0), m/s, from ``initial_rate_m_s`` or a deployment's ``ejection_speed_m_s``."""
+    given = {key: raw[key] for key in ("ejection_speed_m_s", "initial_rate_m_s") if key in raw}
+    if len(given) == 2 and given["ejection_speed_m_s"] != given["initial_rate_m_s"]:
+        raise error(source, "deployment", "initial_rate_m_s", given["initial_rate_m_s"],
+                     f"differs from ejection_speed_m_s = {given['ejection_speed_m_s']:g}: "
+                     "both name L'(0); give one")
+    if "ejection_speed_m_s" in given and manoeuvre != "deployment":
+        raise error(source, "deployment", "ejection_speed_m_s", given["ejection_speed_m_s"],
+                     f"names a deployment's L'(0), and this is a {manoeuvre}: give "
+                     "initial_rate_m_s")
+    rate = next(iter(given.values()), 0.0)
+    if manoeuvre == "deployment" and rate < 0:
+        raise error(source, "deployment", "initial_rate_m_s", rate,
+                     "must be >= 0 for a deployment")
+    if manoeuvre == "retrieval" and rate > 0:
+        raise error(source, "deployment", "initial_rate_m_s", rate,
+                     "must be <= 0 for a retrieval")
+    return rate
 
 
 def _build_forces(raw: dict, source: str) -> Forces:
@@ -340,7 +405,7 @@ def scenario_from_dict(data: Mapping, source: str = "<dict>") -> Scenario:
     deployment = None
     if deployment_raw is not None:
         given = raw["tether"].get("length_m", tether.length_m if tether.profile else None)
-        deployment = _build_deployment(deployment_raw, given, source)
+        deployment = _build_deployment(deployment_raw, given, raw["libration"], source)
     _check_domain(raw, orbit, forces, propagation, tether, source)
     _check_line(raw, tether, source)
     return Scenario(

@@ -230,7 +230,12 @@ _TABLES: dict[str, _Table] = {
     "deployment": _Table(
         {
             "initial_length_m": _Key(float, True, check=_positive),
-            "ejection_speed_m_s": _Key(float, True, check=_non_negative),
+            "ejection_speed_m_s": _Key(float, check=_non_negative),
+            "initial_rate_m_s": _Key(float),
+            "final_rate_m_s": _Key(float, default=0.0),
+            "min_length_m": _Key(float, check=_positive),
+            "max_length_m": _Key(float, check=_positive),
+            "max_tension_N": _Key(float, check=_positive),
             "final_length_m": _Key(float, check=_positive),
             "max_rate_m_s": _Key(float, True, check=_positive),
             "max_accel_m_s2": _Key(float, True, check=_positive),
@@ -241,6 +246,7 @@ _TABLES: dict[str, _Table] = {
             "final_rate_max_rad_s": _Key(float, True, check=_positive),
             "objective": _Key(str, default="min-time", check=_one_of(VALID_OBJECTIVES)),
             "intervals": _Key(int, default=80, check=_at_least(4)),
+            "max_intervals": _Key(int, default=1000, check=_at_least(4)),
         }
     ),
 }

@@ -308,18 +308,25 @@ class Uncertainty:
 
 @dataclass(frozen=True)
 class Deployment:
-    """The deployment to design (``[deployment]``; see :mod:`tether_ocp.deployment`).
+    """The length manoeuvre to design (``[deployment]``; see :mod:`tether_ocp.deployment`):
+    a deployment (L_f > L0), a retrieval (L_f < L0) or libration damping (L_f = L0).
 
     Attributes
     ----------
     initial_length_m, final_length_m : float
-        Length at the start (the ejection) and at t_f, m.
-    ejection_speed_m_s : float
-        L'(0), m/s.
+        Length at the start and at t_f, m.
+    initial_rate_m_s : float
+        L'(0), m/s (a deployment may call it ``ejection_speed_m_s``).
+    final_rate_m_s : float
+        L'(t_f), m/s (0: at rest).
+    min_length_m, max_length_m : float
+        Bounds on L throughout, m (defaults: just above 0, and max(L0, L_f)).
     max_rate_m_s, max_accel_m_s2, max_jerk_m_s3 : float
         Spool limits on the magnitudes of L', L'' and the jerk (m/s, m/s^2, m/s^3).
     tension_margin_N : float
-        The tension must stay at or above it over the whole deployment, N.
+        The tension must stay at or above it over the whole manoeuvre, N.
+    max_tension_N : float or None
+        Ceiling on the tension over the whole manoeuvre, N (None: no ceiling).
     final_alpha_max_rad, final_beta_max_rad : float
         Bounds on abs(alpha), abs(beta) at t_f, rad.
     final_rate_max_rad_s : float
@@ -328,21 +335,35 @@ class Deployment:
         ``"min-time"`` (t_f free) or ``"min-effort"`` (the integral of L''^2 over a t_f
         fixed at the [propagation] duration).
     intervals : int
-        Mesh intervals of the transcription.
+        Mesh intervals of the first transcription (the refinement's start).
+    max_intervals : int
+        The refinement stops, unconverged, rather than exceed this many intervals.
     """
 
     initial_length_m: float
-    ejection_speed_m_s: float
+    initial_rate_m_s: float
     final_length_m: float
+    final_rate_m_s: float
+    min_length_m: float
+    max_length_m: float
     max_rate_m_s: float
     max_accel_m_s2: float
     max_jerk_m_s3: float
     tension_margin_N: float
+    max_tension_N: float | None
     final_alpha_max_rad: float
     final_beta_max_rad: float
     final_rate_max_rad_s: float
     objective: str
     intervals: int
+    max_intervals: int
+
+    @property
+    def manoeuvre(self) -> str:
+        """``"deployment"``, ``"retrieval"`` or ``"damping"`` (L_f above, below or at L0)."""
+        if self.final_length_m > self.initial_length_m:
+            return "deployment"
+        return "retrieval" if self.final_length_m < self.initial_length_m else "damping"
 
 
 @dataclass(frozen=True)
