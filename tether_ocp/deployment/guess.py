@@ -1,12 +1,13 @@
 """Initial points for the local solver: a profile, propagated, becomes a consistent guess.
 
 The built-in starts (DESIGN.md: a local solver needs a sensible start, and a second one
-if the first fails). For min-time: the constant-deceleration baseline (brake from the
-ejection speed to rest at L_f, then hold) laid over one in-plane libration period
+if the first fails). For a min-time deployment: the constant-deceleration baseline (brake
+from the ejection speed to rest at L_f, then hold) laid over one in-plane libration period
 2 pi / (sqrt(3) n) (the optimum uses about half of one to turn the tether's lag into a
 swing and brake it), then over half of that. For min-effort, whose t_f is fixed: the same
 profile, then Rupp's tension-law deployment (:mod:`tether_ocp.deployment.baselines`).
-Without an ejection speed the profile is a smoothstep from L0 to L_f. The states of a guess
+Without an ejection speed, and for a retrieval or damping, the profile is a smoothstep
+from (L0, L'(0)) to (L_f, L'(t_f)) over that period. The states of a guess
 are those its profile produces under the problem's dynamics, so only the final libration
 (and whatever bound the profile breaks) is infeasible at the start.
 """
@@ -37,12 +38,20 @@ class Start:
 def built_in_starts(problem: DeploymentProblem) -> list[Start]:
     """The starts of the module docstring, in the order they are tried."""
     s = problem.settings
-    if s.ejection_speed_m_s > 0:
+    if s.manoeuvre == "deployment" and s.initial_rate_m_s > 0:
         braking, name = (lambda: constant_deceleration(problem)), "constant deceleration, then hold"
     else:
         period = _libration_period(problem)
         braking, name = (lambda: KnotProfile([0.0, period], [s.initial_length_m, s.final_length_m],
-                                             [0.0, 0.0], [0.0, 0.0])), "smoothstep"
+                                             [s.initial_rate_m_s, s.final_rate_m_s],
+                                             [0.0, 0.0])), "smoothstep"
+    if s.manoeuvre == "retrieval":  # Rupp's law keeps a retrieval taut; a smoothstep need not
+        law = rupp_law(problem)
+        settled = _settled_time(problem, law)
+        return [Start(f"Rupp's tension law in reverse, over {settled:.0f} s",
+                      lambda: law, settled),
+                Start(f"{name}, over {_libration_period(problem):.0f} s", braking,
+                      min(_libration_period(problem), problem.horizon_s))]
     if not problem.min_time:
         horizon = problem.horizon_s
         return [Start(f"{name}, over {horizon:.0f} s", braking, horizon),
@@ -53,6 +62,18 @@ def built_in_starts(problem: DeploymentProblem) -> list[Start]:
             Start(f"{name}, over {first / 2:.0f} s", braking, first / 2)]
 
 
+def _settled_time(problem: DeploymentProblem, profile: KnotProfile) -> float:
+    """The first knot time from which a profile stays within 1e-3 of the manoeuvre's
+    length change of L_f (the horizon if it never does)."""
+    s = problem.settings
+    times, lengths = profile.knots[:, 0], profile.knots[:, 1]
+    near = np.abs(lengths - s.final_length_m) <= 1e-3 * abs(s.final_length_m
+                                                            - s.initial_length_m)
+    if not near[-1]:
+        return problem.horizon_s
+    return float(times[np.flatnonzero(~near)[-1] + 1]) if not near.all() else float(times[-1])
+
+
 def _libration_period(problem: DeploymentProblem) -> float:
     """2 pi / (sqrt(3) n), s: the small in-plane libration's period."""
     return 2 * math.pi / (math.sqrt(3) * problem.dynamics.mean_motion_rad_s)
@@ -60,14 +81,9 @@ def _libration_period(problem: DeploymentProblem) -> float:
 
 def initial_guess(problem: DeploymentProblem, nlp: CollocationNLP, start: Start) -> Guess:
     """The NLP point of a start: its profile followed up to t_f (held after its last knot),
-    the states propagated to the collocation points, (L, L', L'') at the mesh and the jerk
-    between (clipped to the limit)."""
-    s = problem.settings
+    the states propagated to the collocation points and (L, L', L'') at the mesh."""
     profile = start.profile()
     points = nlp.point_times(start.t_f_s)
     states, lengths = problem.propagate(points,
                                         lambda t, x, length, rate: profile.symbolic(t)[2])
-    values = lengths[nlp.mesh_indices].T
-    jerk = np.diff(values[2]) / np.diff(points[nlp.mesh_indices])
-    return Guess(start.name, start.t_f_s, states.T, values,
-                 np.clip(jerk, -s.max_jerk_m_s3, s.max_jerk_m_s3))
+    return Guess(start.name, start.t_f_s, states.T, lengths[nlp.mesh_indices].T)

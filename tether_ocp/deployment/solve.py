@@ -15,12 +15,13 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import casadi as ca
 import numpy as np
 
+from tether_ocp.deployment import refinement
 from tether_ocp.deployment.guess import built_in_starts, initial_guess
 from tether_ocp.deployment.problem import DeploymentProblem
 from tether_ocp.dynamics.knots import KnotProfile
@@ -31,6 +32,11 @@ from tether_ocp.scenario import Scenario
 SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 """IPOPT return statuses taken as a solution."""
 
+
+WARM_START = {"mu_init": 1e-6, "warm_start_init_point": "yes", "warm_start_bound_push": 1e-9,
+              "warm_start_mult_bound_push": 1e-9}
+"""IPOPT options for a solve from the last optimum, laid on a finer mesh: a small barrier
+parameter, so the iterates stay near that point instead of moving to the central path."""
 
 MUMPS_OPTIONS = {"mumps_scaling": 0}
 """IPOPT's linear solver without its own scaling of the KKT matrix: the NLP is scaled to
@@ -48,6 +54,9 @@ class SolverOptions:
     max_iter, tol : IPOPT's iteration limit and convergence tolerance (of the scaled NLP).
     print_level : IPOPT's output level (0: silent).
     expand : evaluate the NLP as one SX graph (faster for small force models).
+    assembled_derivatives : give IPOPT the derivatives assembled from one interval's
+        (:mod:`tether_ocp.deployment.assembly`); False: CasADi derives them from the whole
+        NLP graph (the benchmark's baseline).
     ipopt : further IPOPT options by name, passed through unchanged (IPOPT refuses
         names it does not know); the names above may not be repeated here.
     """
@@ -56,6 +65,7 @@ class SolverOptions:
     tol: float = 1e-8
     print_level: int = 0
     expand: bool = True
+    assembled_derivatives: bool = True
     ipopt: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self):
@@ -89,9 +99,9 @@ class Attempt:
         return self.ipopt_status in SUCCESS
 
 
-_SPOOL = "profile continuity", "length", "rate"
+_SPOOL = "length", "rate", "acceleration", "jerk"
 """Constraint groups that only the profile enters: their violation means the spool limits
-cannot take the tether from its start to rest at L_f in the time."""
+cannot take the tether from its start to its end state in the time."""
 
 
 @dataclass
@@ -126,10 +136,11 @@ class DeploymentResult:
     verification: Verification | None
     optimiser_history: dict[str, np.ndarray] | None
     stats: dict
+    refinements: list = field(default_factory=list)
 
     @property
     def solved(self) -> bool:
-        return self.status in ("verified", "violated", "solved")
+        return self.status in ("verified", "violated", "solved", "max_intervals", "unsettled")
 
     @property
     def ipopt_status(self) -> str:
@@ -146,7 +157,11 @@ class DeploymentResult:
             "starts": [{"guess": a.guess, "ipopt_status": a.ipopt_status,
                         "iterations": a.iterations, "solve_s": a.solve_s}
                        for a in self.attempts],
-            "intervals": self.transcription.intervals, "degree": self.transcription.degree,
+            "initial_intervals": self.transcription.intervals,
+            "intervals": (self.solution.mesh_s.size - 1 if self.solution is not None
+                          else self.transcription.intervals),
+            "degree": self.transcription.degree,
+            "refinements": [r.summary() for r in self.refinements],
         }
         keys = ("t_f_s", "tension_min_N", "final_alpha_deg", "final_beta_deg",
                 "final_alpha_dot_rad_s", "final_beta_dot_rad_s")
@@ -222,55 +237,135 @@ def optimize_deployment(scenario: Scenario, transcription: Transcription | None 
     attempts: list[Attempt] = []
     for k, start in enumerate(built_in_starts(problem)):
         nlp = CollocationNLP(problem, transcription, start.t_f_s)
-        point = nlp.pack(initial_guess(problem, nlp, start))
-        ipopt = _ipopt(nlp, solver)
         say(f"{scenario.name}: IPOPT from start {k + 1}, {start.name} ({nlp.lbx.size} "
             f"variables, {nlp.lbg.size} constraints)")
-        began = time.perf_counter()
-        answer = ipopt(x0=point, lbx=nlp.lbx, ubx=nlp.ubx, lbg=nlp.lbg, ubg=nlp.ubg)
-        stats = ipopt.stats()
-        attempts.append(Attempt(start.name, stats["return_status"], int(stats["iter_count"]),
-                                time.perf_counter() - began))
-        say(f"  {attempts[-1].ipopt_status} after {attempts[-1].iterations} iterations in "
-            f"{attempts[-1].solve_s:.1f} s")
+        answer, stats = _solve(nlp, nlp.pack(initial_guess(problem, nlp, start)), solver,
+                               start.name, attempts, say)
         if attempts[-1].success:
             break
     solution = nlp.unpack(answer["x"])
     if not attempts[-1].success:
         return _unsolved(problem, transcription, solver, attempts, nlp, answer, solution, stats)
-    profile = solution.knots()
-    verification = None
-    if verify_optimum:
-        say(f"re-simulating the optimum with IDAS over {solution.t_f_s:.1f} s")
-        verification = verify(problem, profile, transcription.intervals,
-                              lambda t: nlp.history(solution, t), say)
-        times, optimiser = verification.run.trajectory.t_s, verification.optimiser
-    else:
-        times = solution.times_s
-        optimiser = nlp.history(solution, times)
+    if not verify_optimum:
+        history = {"t_s": solution.times_s,
+                   **{k: v for k, v in nlp.history(solution, solution.times_s).items()
+                      if k != "states"}}
+        return DeploymentResult("solved", f"t_f = {solution.t_f_s:.1f} s (not re-simulated)",
+                                problem, transcription, solver, attempts, solution,
+                                solution.knots(), None, history, stats)
+    return _refine(problem, transcription, solver, attempts, nlp, solution, stats, say)
+
+
+def _solve(nlp: CollocationNLP, point: np.ndarray, solver: SolverOptions, name: str,
+           attempts: list[Attempt], say, warm: bool = False) -> tuple[dict, dict]:
+    """One IPOPT run from a point, recorded in ``attempts``."""
+    options = replace(solver, ipopt={**WARM_START, **solver.ipopt}) if warm else solver
+    ipopt = _ipopt(nlp, options)
+    began = time.perf_counter()
+    answer = ipopt(x0=point, lbx=nlp.lbx, ubx=nlp.ubx, lbg=nlp.lbg, ubg=nlp.ubg)
+    stats = ipopt.stats()
+    attempts.append(Attempt(name, stats["return_status"], int(stats["iter_count"]),
+                            time.perf_counter() - began))
+    say(f"  {attempts[-1].ipopt_status} after {attempts[-1].iterations} iterations in "
+        f"{attempts[-1].solve_s:.1f} s")
+    return answer, stats
+
+
+def _refine(problem, transcription, solver, attempts, nlp, solution, stats,
+            say) -> DeploymentResult:
+    """The refinement loop of :mod:`tether_ocp.deployment.refinement`, from a first optimum."""
+    s = problem.settings
+    refinements: list[refinement.Refinement] = []
+    tolerance = refinement.RESIDUAL_TOLERANCE
+    status = None
+    while True:
+        say(f"re-simulating the optimum on {nlp.mesh.intervals} intervals with IDAS over "
+            f"{solution.t_f_s:.1f} s")
+        verification = verify(problem, solution.knots(), nlp.mesh.intervals,
+                              lambda t, nlp=nlp, solution=solution: nlp.history(solution, t),
+                              say)
+        residual = refinement.residuals(nlp, solution)
+        lowest = refinement.lowest_tension(solution, verification)
+        last = attempts[-1]
+        refinements.append(refinement.Refinement(
+            nlp.mesh.intervals, solution.t_f_s, verification.worst_excess_rel,
+            last.ipopt_status, last.iterations, last.solve_s, float(residual.max()),
+            nlp.tightening))
+        say(f"  t_f = {solution.t_f_s:.3f} s, worst miss {verification.worst_excess_rel:.2e} "
+            f"of its bound, largest residual {residual.max():.2e}")
+        if not last.success:
+            status = "failed"
+            break
+        count = refinement.pieces(nlp, solution, residual, lowest, verification, tolerance)
+        tightening = (nlp.tightening if verification.verified
+                      else refinement.tightened(nlp, lowest, verification))
+        if not (count > 1).any() and verification.verified:
+            if refinement.settled(refinements):
+                break
+            while not (count > 1).any() and tolerance > refinement.RESIDUAL_FLOOR:
+                tolerance /= 10  # every interval within the tolerance, but t_f still moving
+                count = refinement.pieces(nlp, solution, residual, lowest, verification,
+                                          tolerance)
+            if not (count > 1).any():
+                status = "unsettled"
+                break
+        mesh = nlp.mesh.split(count)
+        tightening = refinement.split_tightening(tightening, count)
+        split = np.flatnonzero(count > 1)
+        if split.size:
+            say(f"  splitting {split.size} intervals, at t = "
+                + ", ".join(f"{solution.mesh_s[i]:.0f}" for i in split) + " s")
+        if mesh.intervals > s.max_intervals:
+            status = "max_intervals"
+            break
+        if len(refinements) >= refinement.MAX_SOLVES:
+            status = "unsettled"
+            break
+        nlp = CollocationNLP(problem, transcription, solution.t_f_s, mesh, tightening)
+        say(f"{problem.scenario.name}: IPOPT on {mesh.intervals} intervals from the last "
+            f"optimum ({nlp.lbx.size} variables, {nlp.lbg.size} constraints)")
+        point = nlp.pack(nlp.guess_from(solution, "the last optimum"))
+        answer, stats = _solve(nlp, point, solver, "the last optimum", attempts, say, warm=True)
+        if not attempts[-1].success:  # the warm start's small barrier can stall IPOPT
+            answer, stats = _solve(nlp, point, solver, "the last optimum, cold", attempts, say)
+        solution = nlp.unpack(answer["x"])
+    times, optimiser = verification.run.trajectory.t_s, verification.optimiser
     history = {"t_s": times, **{k: v for k, v in optimiser.items() if k != "states"}}
-    status, message = _verdict(problem, solution, verification)
-    return DeploymentResult(status, message, problem, transcription, solver, attempts,
-                            solution, profile, verification, history, stats)
+    verdict, message = _verdict(problem, solution, verification, status, refinements)
+    return DeploymentResult(verdict, message, problem, transcription, solver, attempts,
+                            solution, solution.knots(), verification, history, stats,
+                            refinements)
 
 
 def _ipopt(nlp: CollocationNLP, solver: SolverOptions) -> ca.Function:
     """The nlpsol Function; an option IPOPT does not know is a ValueError naming it."""
+    options = solver.nlpsol_options()
+    if solver.assembled_derivatives:
+        options.update(nlp.derivatives)
     try:
-        return ca.nlpsol("deployment", "ipopt", nlp.nlp, solver.nlpsol_options())
+        return ca.nlpsol("deployment", "ipopt", nlp.nlp, options)
     except RuntimeError as err:
         raise ValueError(f"SolverOptions: {str(err).strip().splitlines()[-1].split(': ', 1)[-1]}"
                          ) from None
 
 
-def _verdict(problem, solution, verification) -> tuple[str, str]:
-    found = f"t_f = {solution.t_f_s:.1f} s"
-    if verification is None:
-        return "solved", f"{found} (not re-simulated)"
+def _verdict(problem, solution, verification, status, refinements) -> tuple[str, str]:
+    found = (f"t_f = {solution.t_f_s:.1f} s after {len(refinements)} solves on "
+             f"{refinements[-1].intervals} intervals")
+    if status == "max_intervals":
+        return "max_intervals", (f"{found}: the refinement stopped at [deployment] "
+                                 f"max_intervals = {problem.settings.max_intervals} with a "
+                                 f"bound missed by {refinements[-1].worst_violation_rel:.2e} of "
+                                 "it or t_f unsettled; raise max_intervals")
+    if status == "failed":
+        return "failed", (f"{found}: IPOPT {refinements[-1].ipopt_status} on the refined mesh")
+    if status == "unsettled":
+        return "unsettled", (f"{found}: t_f did not settle to {refinement.SETTLED_REL:g} "
+                             "within the refinement's limits")
     minimum = verification.run.trajectory.tension_minimum
     if verification.verified:
         return "verified", (f"{found}, verified by re-simulation: minimum tension "
-                            f"{minimum.tension_N:.4g} N (margin "
+                            f"{minimum.tension_N:.7g} N (margin "
                             f"{problem.settings.tension_margin_N:g} N), every bound met")
     return "violated", (f"{found}, but the re-simulation breaks a bound: "
                         + "; ".join(verification.violations))
@@ -283,18 +378,29 @@ def statement_conflict(problem: DeploymentProblem) -> str | None:
     s = problem.settings
     x0 = problem.initial_state
     braking = float(problem.dynamics.function(0.0, x0, [s.initial_length_m,
-                                                         s.ejection_speed_m_s,
+                                                         s.initial_rate_m_s,
                                                          -s.max_accel_m_s2])[1])
     if braking < s.tension_margin_N:
         return (f"the tension margin {s.tension_margin_N:g} N cannot be met at t = 0: the "
                 f"hardest braking the spool allows (L'' = -{s.max_accel_m_s2:g} m/s^2) gives "
                 f"{braking:.3g} N")
+    n, w = problem.dynamics.mean_motion_rad_s, s.final_rate_max_rad_s
+    sat = problem.scenario.satellites
+    final = (sat.m1_kg * sat.m2_kg / (sat.m1_kg + sat.m2_kg) * s.final_length_m
+             * ((n + w)**2 + w**2 + 2 * n**2))
+    if final < s.tension_margin_N:
+        return (f"the tension margin {s.tension_margin_N:g} N cannot be met at t_f: at "
+                f"L_f = {s.final_length_m:g} m, the spool coasting (L'' = 0) and the "
+                f"libration within its final bounds, the tension is at most {final:.3g} N "
+                "(3 m1 m2/(m1 + m2) n^2 L_f on the local vertical); lower tension_margin_N "
+                "or end at a longer final_length_m")
     distance = s.final_length_m - s.initial_length_m
-    stopping = s.ejection_speed_m_s**2 / (2 * distance)
-    if stopping > s.max_accel_m_s2:
-        return (f"the spool cannot stop the ejection before L_f: stopping from "
-                f"{s.ejection_speed_m_s:g} m/s within {distance:g} m needs {stopping:.3g} m/s^2, "
-                f"above max_accel_m_s2 = {s.max_accel_m_s2:g}")
+    if distance * s.initial_rate_m_s > 0 and abs(s.initial_rate_m_s) > abs(s.final_rate_m_s):
+        stopping = (s.initial_rate_m_s**2 - s.final_rate_m_s**2) / (2 * abs(distance))
+        if stopping > s.max_accel_m_s2:
+            return (f"the spool cannot slow the tether from {s.initial_rate_m_s:g} to "
+                    f"{s.final_rate_m_s:g} m/s within the {abs(distance):g} m to L_f: that "
+                    f"needs {stopping:.3g} m/s^2, above max_accel_m_s2 = {s.max_accel_m_s2:g}")
     return None
 
 
@@ -314,9 +420,9 @@ def _unsolved(problem, transcription, solver, attempts, nlp, answer, solution,
                     f"the bound at t_f = {solution.t_f_s:.1f} s)")
     elif group in _SPOOL:
         sentence = (f"the spool limits could not take the tether from {s.initial_length_m:g} m "
-                    f"at {s.ejection_speed_m_s:g} m/s to rest at {s.final_length_m:g} m "
-                    f"within t_f = {solution.t_f_s:.1f} s ({group} violated by "
-                    f"{violation:.3g} at t = {at:.1f} s)")
+                    f"at {s.initial_rate_m_s:g} m/s to {s.final_length_m:g} m at "
+                    f"{s.final_rate_m_s:g} m/s within t_f = {solution.t_f_s:.1f} s ({group} "
+                    f"limit violated by {violation:.3g} at t = {at:.1f} s)")
     else:
         sentence = (f"the equations of motion could not be met (violated by {violation:.3g} "
                     f"at t = {at:.1f} s)")

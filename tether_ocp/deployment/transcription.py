@@ -1,54 +1,63 @@
-"""Direct collocation of the deployment problem into an NLP for IPOPT.
+"""Direct collocation of the length manoeuvre into an NLP for IPOPT.
 
-The transcription (a value of its own, :class:`Transcription`): N mesh intervals on
-[0, t_f]; in each, the 12 states (r_cm, v_cm, d, d') are a polynomial of degree ``degree``
-collocated at the Gauss-Radau points (the last one is the interval's end), and the jerk
-L''' is constant, so L, L', L'' are exactly cubic, quadratic and linear there: their
-values at the mesh points are the variables, and the knots of the profile, whose quintic
-Hermite pieces reproduce those cubics exactly.
+The transcription (a value of its own, :class:`Transcription`) on a :class:`Mesh` of N
+intervals over [0, t_f]. In each interval the 12 states (r_cm, v_cm, d, d') are a
+polynomial of degree ``degree`` collocated at the Gauss-Radau points (the last one is the
+interval's end), and L(t) is the quintic that takes the values (L, L', L'') at the two mesh
+points: the NLP's variables there are the knots of the profile, so the profile flown is the
+profile optimised, exactly, and L, L', L'' are continuous by construction. Its jerk is
+quadratic in each interval, so a boundary arc of the tension (the optimum rides the margin
+for most of a deployment) is followed at every collocation point, not at one per interval
+as a constant jerk would.
 
-The mesh (:class:`Mesh`) has two parts. Right after the ejection the short tether's
-rotation and tension change on the time scale t_a = L0/L'(0) (10 s for 0.5 m at 5 cm/s):
-a quarter of the intervals cover [0, t_1], t_1 = min(10 t_a, half the fastest possible
-deployment (L_f - L0)/max rate), in absolute time, growing geometrically (density
-1/(t + t_a)); the rest divide [t_1, t_f] equally and stretch with t_f, a variable of a
-min-time problem. Doubling N halves every interval.
+The mesh (:class:`Mesh`) starts in two parts. Right after an ejection the short tether's
+rotation and tension change on the time scale t_a = L0/abs(L'(0)) (10 s for 0.5 m at
+5 cm/s): a quarter of the intervals cover [0, t_1], t_1 = min(10 t_a, half the fastest
+possible manoeuvre abs(L_f - L0)/max rate), in absolute time, growing geometrically
+(density 1/(t + t_a)); the rest divide [t_1, t_f] equally and stretch with t_f, a variable
+of a min-time problem. Every mesh point is offset + share t_f, so the refinement
+(:mod:`tether_ocp.deployment.refinement`) splits intervals of either part.
 
-Constraints: collocation defects; continuity of (L, L', L''); the tension >= the margin at
-every collocation point and at t = 0; 0 < L <= L_f and abs(L') <= the rate limit at the
-collocation points inside the intervals (the interval ends are mesh variables with these
-bounds); abs(L'') <= the acceleration limit at the mesh points (it is linear in between);
-abs(L''') <= the jerk limit; the boundary conditions; the final libration bounds
-(:func:`tether_ocp.libration.libration_state` through the dynamics). Between the points
-nothing is imposed: the re-simulation measures what that leaves (deploy_10m, 80
-intervals: the tension dips to 6.4e-4 of the margin below it, L passes L_f by 1.1e-4 of
-it). Every variable and constraint is scaled to O(1): lengths by L_f, rates by the rate
-limit, L'' by the acceleration limit, the jerk by its limit, the states by
-:attr:`DeploymentProblem.state_scale`, the tension by the margin, t_f by its guess.
+Constraints: collocation defects; the tension >= the floor (the margin, or above it by the
+refinement's back-off) and <= the ceiling at every collocation point and at t = 0; the
+boundary conditions; the final libration bounds (:func:`tether_ocp.libration.libration_state`
+through the dynamics). The spool bounds hold everywhere, not only at points: each piece of
+L, L', L'' and the jerk is a polynomial, which lies within bounds wherever its Bernstein
+coefficients do (they are linear in the knots), so min <= L <= max, abs(L') <= the rate
+limit, abs(L'') <= the acceleration limit and abs(L''') <= the jerk limit are imposed on
+those. Every variable and constraint is scaled to O(1): lengths by the longest allowed,
+rates by the rate limit, L'' by the acceleration limit, the jerk by its limit, the states
+by :attr:`DeploymentProblem.state_scale`, the tension by the margin, t_f by its guess.
 
 A min-time objective t_f/t_ref gets a small regularisation, ``jerk_regularization`` (1e-3)
 times the time average of (L'''/max jerk)^2: the jerk is singular wherever no constraint is
-active, and the finer the mesh the more such directions IPOPT must settle. Measured on
-deploy_10m from the first start: at 320 intervals 600 iterations without a solution
-without it, 53 iterations (17 s) with it; at 80 and 160 intervals the same iterations
-either way, and t_f is the same to 1e-6 of itself.
+active, and the finer the mesh the more such directions IPOPT must settle.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 
+from tether_ocp.deployment.assembly import Block, assemble
 from tether_ocp.deployment.problem import DeploymentProblem
-from tether_ocp.dynamics.knots import KnotProfile
+from tether_ocp.dynamics.knots import KnotProfile, quintic_coefficients
 
-LENGTH_FLOOR = 1e-3
-"""0 < L is imposed as L >= LENGTH_FLOOR * L0."""
 GRADED_SPAN_EJECTIONS = 10.0
 """The graded first part of the mesh spans this many ejection time scales L0/L'(0)."""
 FINAL_LIBRATION = ("alpha", "beta", "alpha_dot", "beta_dot")
+SPOOL_BACKOFF = 1e-7
+"""The spool limits are imposed this much (relative) inside: ten times IPOPT's own
+relaxation of its bounds (``bound_relax_factor``, 1e-8), so the optimum meets them."""
+CHECKS_PER_GAP = 3
+"""Points between each pair of neighbouring collocation points where the tension is also
+bounded (:meth:`CollocationNLP._tension_between_points`)."""
+MIN_TIME_FLOOR = 1e-3
+"""A min-time t_f is at least this share of the horizon (and at least the time the rate
+limit needs for abs(L_f - L0))."""
 
 
 @dataclass(frozen=True)
@@ -57,7 +66,7 @@ class Transcription:
 
     Parameters
     ----------
-    intervals : mesh intervals N (the [deployment] ``intervals`` key).
+    intervals : mesh intervals N of the first mesh (the [deployment] ``intervals`` key).
     degree : degree of the state polynomials (Gauss-Radau IIA collocation points per
         interval: the last is the interval's end, where the next interval starts).
     graded_share : the share of the intervals in the graded first part of the mesh.
@@ -66,7 +75,7 @@ class Transcription:
     """
 
     intervals: int = 80
-    degree: int = 3
+    degree: int = 5
     graded_share: float = 0.25
     jerk_regularization: float = 1e-3
 
@@ -89,21 +98,42 @@ class Mesh:
     offset, share : (N+1,) the two parts of each mesh time.
     """
 
-    def __init__(self, problem: DeploymentProblem, transcription: Transcription):
+    def __init__(self, offset, share):
+        self.offset = np.asarray(offset, dtype=float)
+        self.share = np.asarray(share, dtype=float)
+
+    @classmethod
+    def first(cls, problem: DeploymentProblem, transcription: Transcription) -> "Mesh":
+        """The starting mesh of the module docstring."""
         n, s = transcription.intervals, problem.settings
         t_a = problem.ejection_time_s
         graded = round(transcription.graded_share * n) if t_a is not None else 0
         first = np.zeros(1)
         first_part_s = 0.0  # t_1, the end of the graded part
         if graded:
-            fastest = (s.final_length_m - s.initial_length_m) / s.max_rate_m_s
-            first_part_s = min(GRADED_SPAN_EJECTIONS * t_a, 0.5 * fastest)
+            fastest = abs(s.final_length_m - s.initial_length_m) / s.max_rate_m_s
+            first_part_s = GRADED_SPAN_EJECTIONS * t_a
+            if fastest > 0:
+                first_part_s = min(first_part_s, 0.5 * fastest)
             first = t_a * np.expm1(np.log1p(first_part_s / t_a)
                                    * np.arange(graded + 1) / graded)
             first[-1] = first_part_s
         u = np.linspace(0.0, 1.0, n - graded + 1)[1:]
-        self.offset = np.concatenate([first, first_part_s * (1 - u)])
-        self.share = np.concatenate([np.zeros(graded + 1), u])
+        return cls(np.concatenate([first, first_part_s * (1 - u)]),
+                   np.concatenate([np.zeros(graded + 1), u]))
+
+    @property
+    def intervals(self) -> int:
+        return self.offset.size - 1
+
+    def split(self, pieces) -> "Mesh":
+        """The mesh with interval i divided into pieces[i] >= 1 equal parts."""
+        offset, share = [self.offset[:1]], [self.share[:1]]
+        for i, count in enumerate(np.asarray(pieces, dtype=int)):
+            where = self.inside(i, np.arange(1, count + 1) / count)
+            offset.append(where[0])
+            share.append(where[1])
+        return Mesh(np.concatenate(offset), np.concatenate(share))
 
     def times(self, t_f):
         """The mesh times (N+1,), s, for a t_f (s; a number or a CasADi symbol)."""
@@ -124,36 +154,81 @@ class Mesh:
                 self.share[k] + tau * (self.share[k + 1] - self.share[k]))
 
 
-def _lagrange(points: np.ndarray, at: np.ndarray) -> np.ndarray:
-    """(len(at), len(points)): the Lagrange basis on ``points`` evaluated at ``at``."""
-    basis = np.ones((at.size, points.size))
-    for r, p_r in enumerate(points):
-        for s, p_s in enumerate(points):
-            if s != r:
-                basis[:, r] *= (at - p_s) / (p_r - p_s)
-    return basis
-
-
-def _lagrange_derivative(points: np.ndarray) -> np.ndarray:
-    """(len(points), len(points)): C[r, j] = derivative of basis r at points[j]."""
-    matrix = np.zeros((points.size, points.size))
+def lagrange(points: np.ndarray, at: np.ndarray, derivative: bool = False) -> np.ndarray:
+    """(len(at), len(points)): the Lagrange basis on ``points`` (or its derivative)
+    evaluated at ``at``."""
+    at = np.atleast_1d(np.asarray(at, dtype=float))
+    basis = np.empty((at.size, points.size))
     for r in range(points.size):
         others = np.delete(points, r)
         polynomial = np.poly1d(others, r=True) / np.prod(points[r] - others)
-        matrix[r] = np.polyder(polynomial)(points)
-    return matrix
+        basis[:, r] = (np.polyder(polynomial) if derivative else polynomial)(at)
+    return basis
+
+
+def _bernstein(degree: int) -> np.ndarray:
+    """(degree+1, degree+1): power coefficients in s on [0, 1] to Bernstein coefficients."""
+    return np.array([[math.comb(k, j) / math.comb(degree, j) if j <= k else 0.0
+                      for j in range(degree + 1)] for k in range(degree + 1)])
+
+
+def _derivative_coefficients(coefficients, order: int) -> list:
+    """The power coefficients (in s) of the order-th s-derivative of a polynomial."""
+    return [math.perm(j, order) * coefficients[j] for j in range(order, len(coefficients))]
+
+
+def _integral_of_square(coefficients) -> object:
+    """The integral over s in [0, 1] of the squared polynomial (power coefficients)."""
+    return sum(coefficients[i] * coefficients[j] / (i + j + 1)
+               for i in range(len(coefficients)) for j in range(len(coefficients)))
+
+
+def profile_at(left, right, h, tau):
+    """(L, L', L'') (3, len(tau)) at the points tau in [0, 1] of an interval of length h
+    (s) whose ends have the values ``left`` and ``right`` (3,): the quintic of the knots
+    (numbers or CasADi symbols)."""
+    c = quintic_coefficients(0.0, h, left[0], right[0], left[1], right[1], left[2], right[2])
+    if isinstance(h, (ca.MX, ca.SX)) or isinstance(left, (ca.MX, ca.SX)):
+        tau = ca.DM(np.atleast_1d(tau)).T
+        rows = []
+        for order in range(3):
+            d = _derivative_coefficients(c, order)
+            value = d[-1]
+            for coefficient in reversed(d[:-1]):
+                value = value * tau + coefficient
+            rows.append(value / h**order)
+        return ca.vertcat(*rows)
+    tau = np.atleast_1d(np.asarray(tau, dtype=float))
+    return np.vstack([np.polynomial.polynomial.polyval(tau, _derivative_coefficients(c, order))
+                      / h**order for order in range(3)])
+
+
+@dataclass(frozen=True)
+class Tightening:
+    """How far inside the problem's bounds the NLP imposes them, relative to each bound:
+    the tension floor in interval i at margin (1 + ``tension[i]``) (an empty tuple: at the
+    margin everywhere), the ceiling at (1 - ``ceiling``) and each final libration bound at
+    (1 - ``final[k]``). The refinement sets them from what the optimum and its
+    re-simulation miss (:mod:`tether_ocp.deployment.refinement`)."""
+
+    tension: tuple[float, ...] = ()
+    ceiling: float = 0.0
+    final: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+
+    def floor_lift(self, intervals: int) -> np.ndarray:
+        """(intervals,) the tension floor's lift in each interval, relative to the margin."""
+        return np.asarray(self.tension, dtype=float) if self.tension else np.zeros(intervals)
 
 
 @dataclass
 class Guess:
     """An initial point in SI units: t_f (s), the states (12, 1 + N degree) at t = 0 and
-    the collocation points, (L, L', L'') (3, N+1) at the mesh points, the jerk (N,)."""
+    the collocation points, and (L, L', L'') (3, N+1) at the mesh points."""
 
     name: str
     t_f_s: float
     states: np.ndarray
     profile: np.ndarray
-    jerk: np.ndarray
 
 
 @dataclass
@@ -166,8 +241,7 @@ class Solution:
     mesh_s : (N+1,) the mesh times, s.
     times_s : (1 + N degree,) t = 0 and the collocation points, s.
     states : (12, 1 + N degree) the states there (relative layout, SI units).
-    profile : (3, N+1) L (m), L' (m/s), L'' (m/s^2) at the mesh points.
-    jerk : (N,) L''' in each interval, m/s^3.
+    profile : (3, N+1) L (m), L' (m/s), L'' (m/s^2) at the mesh points: the knots.
     """
 
     t_f_s: float
@@ -175,20 +249,21 @@ class Solution:
     times_s: np.ndarray
     states: np.ndarray
     profile: np.ndarray
-    jerk: np.ndarray
 
     def knots(self) -> KnotProfile:
-        """The profile as knots at the mesh points (their quintic pieces are the cubics)."""
+        """The profile as knots at the mesh points."""
         return KnotProfile(self.mesh_s, *self.profile)
 
 
 class CollocationNLP:
-    """The NLP of a deployment problem in a transcription, ready for ``nlpsol``.
+    """The NLP of a manoeuvre on a mesh, ready for ``nlpsol``.
 
     Parameters
     ----------
     problem, transcription : the statement and its discretisation.
+    mesh : the mesh (default: :meth:`Mesh.first`).
     t_f_scale_s : the scale of t_f, s (its first guess).
+    tightening : how far inside the bounds they are imposed (default: not at all).
 
     Attributes
     ----------
@@ -199,89 +274,179 @@ class CollocationNLP:
     """
 
     def __init__(self, problem: DeploymentProblem, transcription: Transcription,
-                 t_f_scale_s: float):
+                 t_f_scale_s: float, mesh: Mesh | None = None,
+                 tightening: Tightening = Tightening()):
         self.problem, self.transcription = problem, transcription
-        s, n, deg = problem.settings, transcription.intervals, transcription.degree
+        self.mesh = mesh if mesh is not None else Mesh.first(problem, transcription)
+        s, n, deg = problem.settings, self.mesh.intervals, transcription.degree
+        self.tightening = tightening
         self._t_ref = t_f_scale_s
-        self.mesh = Mesh(problem, transcription)
         self._tau = np.array(ca.collocation_points(deg, "radau"))
-        self._points = np.concatenate([[0.0], self._tau])
+        self.points = np.concatenate([[0.0], self._tau])
         self._state_scale = problem.state_scale
-        self._profile_scale = np.array([s.final_length_m, s.max_rate_m_s, s.max_accel_m_s2])
+        self._profile_scale = np.array([s.max_length_m, s.max_rate_m_s, s.max_accel_m_s2])
         self._npoints = 1 + n * deg
-        point_offset, point_share = self._point_parts()
-
-        t_f_scaled = ca.MX.sym("t_f")
-        states = ca.MX.sym("X", 12, self._npoints)
-        profile = ca.MX.sym("P", 3, n + 1)
-        jerk = ca.MX.sym("U", 1, n)
-        self._sizes = (1, 12 * self._npoints, 3 * (n + 1), n)
-        t_f = t_f_scaled * self._t_ref
-        steps = ca.diff(self.mesh.times(t_f))
-        x_si = states * ca.repmat(ca.DM(self._state_scale), 1, self._npoints)
-        p_si = profile * ca.repmat(ca.DM(self._profile_scale), 1, n + 1)
-        u_si = jerk * s.max_jerk_m_s3
-
-        rows, lower, upper, self.groups, offsets, shares = [], [], [], [], [], []
-
-        def constrain(expr, low, high, group, where):
-            expr = ca.vec(expr)
-            size = expr.numel()
-            rows.append(expr)
-            lower.append(np.broadcast_to(low, (size,)).astype(float))
-            upper.append(np.broadcast_to(high, (size,)).astype(float))
-            self.groups.extend([group] * size)
-            offsets.append(np.broadcast_to(where[0], (size,)))
-            shares.append(np.broadcast_to(where[1], (size,)))
-
-        q_points = []  # (L, L', L'') at the collocation points
-        for i in range(n):
-            q_points.append(_cubic(p_si[:, i], u_si[i], steps[i] * ca.DM(self._tau).T))
-            end = _cubic(p_si[:, i], u_si[i], steps[i])
-            constrain((end - p_si[:, i + 1]) / ca.DM(self._profile_scale), 0.0, 0.0,
-                      "profile continuity", self.mesh.inside(i, 1.0))
-        q_all = ca.horzcat(*q_points)
-        times = Mesh.at(point_offset[1:], point_share[1:], t_f).T
-        xdot, tension, libration = problem.dynamics.function.map(n * deg)(
-            times, x_si[:, 1:], q_all)
-        collocation = ca.DM(_lagrange_derivative(self._points)[:, 1:])
-        scale = ca.repmat(ca.DM(self._state_scale), 1, deg)
-        for i in range(n):
-            block = states[:, i * deg: i * deg + deg + 1]
-            rates = xdot[:, i * deg: (i + 1) * deg] / scale
-            where = self.mesh.inside(i, self._tau)
-            constrain(ca.mtimes(block, collocation) - steps[i] * rates, 0.0, 0.0, "dynamics",
-                      (np.repeat(where[0], 12), np.repeat(where[1], 12)))
-        tension_0 = problem.dynamics.function(0.0, ca.DM(problem.initial_state), p_si[:, 0])[1]
-        constrain(ca.horzcat(tension_0, tension) / s.tension_margin_N, 1.0, np.inf, "tension",
-                  (point_offset, point_share))
-        # the interval ends are mesh variables with these bounds: not imposed twice
-        interior = [i * deg + j for i in range(n) for j in range(deg - 1)]
-        profile_at = q_all[0:2, interior]
-        where = (point_offset[1:][interior], point_share[1:][interior])
-        constrain(profile_at[0, :] / s.final_length_m,
-                  LENGTH_FLOOR * s.initial_length_m / s.final_length_m, 1.0, "length", where)
-        constrain(profile_at[1, :] / s.max_rate_m_s, -1.0, 1.0, "rate", where)
-        for k, name in enumerate(FINAL_LIBRATION):
-            constrain(libration[k, -1] / problem.final_libration_bounds[k], -1.0, 1.0,
-                      f"final {name}", (0.0, 1.0))
-
-        widths = steps.T / t_f  # each interval's share of the horizon
-        if problem.min_time:
-            objective = t_f_scaled + transcription.jerk_regularization * ca.sum2(jerk**2 * widths)
-        else:  # the mean of (L''/max accel)^2, exact for L'' linear in each interval
-            a, b = profile[2, :-1], profile[2, 1:]
-            objective = ca.sum2((a**2 + a * b + b**2) * widths) / 3
-        self.nlp = {"x": ca.veccat(t_f_scaled, states, profile, jerk), "f": objective,
-                    "g": ca.vertcat(*rows)}
-        self.lbg, self.ubg = np.concatenate(lower), np.concatenate(upper)
-        self._row_offset, self._row_share = np.concatenate(offsets), np.concatenate(shares)
+        self._sizes = (1, 12 * self._npoints, 3 * (n + 1))
+        interval, interval_rows = self._interval_block()
+        boundary = self._boundary_block()
+        linear = np.zeros(sum(self._sizes))
+        linear[0] = 1.0 if problem.min_time else 0.0
+        self.nlp, self.derivatives = assemble([interval, boundary], linear.size, linear)
+        self._row_bounds(interval_rows)
         self.lbx, self.ubx = self._bounds()
+
+    # ---------------------------------------------------------------- one interval
+    def _interval_block(self) -> tuple[Block, list[tuple[str, float, float, float]]]:
+        """The constraints and objective term of one interval, as a :class:`Block` of
+        z = (its states at the start and its points, scaled, column by column; its two
+        knots, scaled; t_f / t_ref) and part = (the offsets and shares of its two ends),
+        and per constraint row (group, low, high, tau: where in the interval)."""
+        problem, s = self.problem, self.problem.settings
+        deg, function = self.transcription.degree, problem.dynamics.function
+        z = ca.SX.sym("z", 12 * (deg + 1) + 7)
+        part = ca.SX.sym("part", 4)
+        states = ca.reshape(z[:12 * (deg + 1)], 12, deg + 1)
+        knots = ca.reshape(z[12 * (deg + 1):-1], 3, 2) * ca.DM(self._profile_scale)
+        t_f = z[-1] * self._t_ref
+        start = part[0] + part[2] * t_f
+        h = part[1] + part[3] * t_f - start
+        x_si = states * ca.DM(self._state_scale)
+        q = profile_at(knots[:, 0], knots[:, 1], h, self._tau)
+        times = start + h * ca.DM(self._tau).T
+        xdot, tension, _ = function.map(deg)(times, x_si[:, 1:], q)
+        collocation = ca.DM(lagrange(self.points, self._tau, derivative=True).T)
+        rows = [(ca.vec(ca.mtimes(states, collocation) - h * xdot / ca.DM(self._state_scale)),
+                 [("dynamics", 0.0, 0.0, tau) for tau in np.repeat(self._tau, 12)])]
+        ceiling = (np.inf if s.max_tension_N is None else
+                   s.max_tension_N * (1 - self.tightening.ceiling) / s.tension_margin_N)
+        rows.append((ca.vec(tension) / s.tension_margin_N,
+                     [("tension", 1.0, ceiling, tau) for tau in self._tau]))
+        checks, between = self._tension_between_points(start, h, x_si, knots, q, times, tension)
+        rows.append((ca.vec(between) / s.tension_margin_N,
+                     [("tension", 1.0, ceiling, tau) for tau in checks]))
+        rows.extend(self._spool_bounds(knots, h))
+        if problem.min_time:
+            jerk = [c / s.max_jerk_m_s3 for c in self._piece_derivatives(knots, h, 3)]
+            objective = self.transcription.jerk_regularization * _integral_of_square(jerk) * h / t_f
+        else:  # the mean of (L''/max accel)^2
+            accel = [c / s.max_accel_m_s2 for c in self._piece_derivatives(knots, h, 2)]
+            objective = _integral_of_square(accel) * h / t_f
+        n, m = self.mesh.intervals, self.mesh
+        columns = np.arange(deg + 1)[None, :] + deg * np.arange(n)[:, None]  # (n, deg + 1)
+        state_index = 1 + 12 * columns[:, :, None] + np.arange(12)[None, None, :]
+        knot_index = (self._sizes[0] + self._sizes[1] + 3 * (np.arange(n)[:, None, None]
+                      + np.arange(2)[None, :, None]) + np.arange(3)[None, None, :])
+        index = np.hstack([state_index.reshape(n, -1), knot_index.reshape(n, -1),
+                           np.zeros((n, 1), dtype=int)]).T
+        parts = np.vstack([m.offset[:-1], m.offset[1:], m.share[:-1], m.share[1:]])
+        layout = [row for _, labels in rows for row in labels]
+        block = Block(ca.Function("interval", [z, part],
+                                  [ca.vertcat(*(expr for expr, _ in rows)), objective]),
+                      index, parts)
+        return block, layout
+
+    def _boundary_block(self) -> Block:
+        """The tension at t = 0 and the final libration, as a :class:`Block` of z = (t_f /
+        t_ref, the final states, the first and the last knot), all scaled."""
+        problem, s = self.problem, self.problem.settings
+        function, n = problem.dynamics.function, self.mesh.intervals
+        z = ca.SX.sym("z", 19)
+        first, last = (z[13:16] * ca.DM(self._profile_scale),
+                       z[16:19] * ca.DM(self._profile_scale))
+        tension_0 = function(0.0, ca.DM(problem.initial_state), first)[1]
+        libration = function(z[0] * self._t_ref, z[1:13] * ca.DM(self._state_scale), last)[2]
+        g = ca.vertcat(tension_0 / s.tension_margin_N,
+                       libration / ca.DM(problem.final_libration_bounds))
+        knots = self._sizes[0] + self._sizes[1]
+        index = np.concatenate([[0], 1 + 12 * (self._npoints - 1) + np.arange(12),
+                                knots + np.arange(3), knots + 3 * n + np.arange(3)])
+        return Block(ca.Function("boundary", [z, ca.SX.sym("part", 0)], [g, 0]),
+                     index[:, None], np.zeros((0, 1)))
+
+    def _row_bounds(self, interval_rows) -> None:
+        """lbg, ubg and each row's group and place (offset, share), in the assembled order:
+        every interval's rows, then the boundary's; the tension floor lifted by the
+        tightening in each interval."""
+        s, n = self.problem.settings, self.mesh.intervals
+        lift = self.tightening.floor_lift(n)
+        groups, low, high, tau = zip(*interval_rows)
+        low = np.asarray(low)[None, :] + np.where(np.array(groups) == "tension", 1.0, 0.0)[
+            None, :] * lift[:, None]
+        where = [self.mesh.inside(i, tau) for i in range(n)]
+        ceiling = (np.inf if s.max_tension_N is None else
+                   s.max_tension_N * (1 - self.tightening.ceiling) / s.tension_margin_N)
+        inside = 1 - np.asarray(self.tightening.final)
+        self.lbg = np.concatenate([low.ravel(), [1 + lift[0]], -inside])
+        self.ubg = np.concatenate([np.tile(high, n), [ceiling], inside])
+        self.groups = [*groups * n, "tension", *(f"final {name}" for name in FINAL_LIBRATION)]
+        self._row_offset = np.concatenate([*(w[0] for w in where), [0.0], np.zeros(4)])
+        self._row_share = np.concatenate([*(w[1] for w in where), [0.0], np.ones(4)])
+
+    # ---------------------------------------------------------------- the tension
+    def _tension_between_points(self, start, h, x_si, knots, q, times, tension):
+        """(tau, tensions): the tension also at CHECKS_PER_GAP points tau between each pair
+        of neighbouring points of the interval. The tension is affine in L'' (eq 19):
+        T = R + c L'', with R and c = dT/dL'' smooth functions of the states; R and c are
+        interpolated from the interval's points by its Lagrange basis (to the
+        collocation's own accuracy) and L'' is the exact quintic there. A min-time optimum
+        rides the margin, and a tension held only at the points dips between them, where
+        L'' is a cubic the points do not see."""
+        function, deg = self.problem.dynamics.function, self.transcription.degree
+        t, x, q_sym = ca.SX.sym("t"), ca.SX.sym("x", 12), ca.SX.sym("q", 3)
+        slope = ca.Function("tension_slope", [t, x, q_sym],
+                            [ca.jacobian(function(t, x, q_sym)[1], q_sym[2])])
+        point_tension = ca.horzcat(function(start, x_si[:, 0], knots[:, 0])[1], tension)
+        point_slope = ca.horzcat(slope(start, x_si[:, 0], knots[:, 0]),
+                                 slope.map(deg)(times, x_si[:, 1:], q))
+        rest = point_tension - point_slope * ca.horzcat(knots[2, 0], q[2, :])
+        fractions = np.arange(1, CHECKS_PER_GAP + 1) / (CHECKS_PER_GAP + 1)
+        checks = np.concatenate([a + fractions * (b - a) for a, b in zip(self.points[:-1],
+                                                                          self.points[1:])])
+        basis = ca.DM(lagrange(self.points, checks).T)
+        between = profile_at(knots[:, 0], knots[:, 1], h, checks)[2, :]
+        return checks, (ca.mtimes(rest, basis) + ca.mtimes(point_slope, basis) * between)
+
+    # ---------------------------------------------------------------- the spool
+    @staticmethod
+    def _piece_derivatives(knots, h, order: int) -> list:
+        """Per power of s, the coefficient of the interval's order-th time derivative of L
+        (knots (3, 2) in SI units, h the interval's length)."""
+        c = quintic_coefficients(0.0, h, knots[0, 0], knots[0, 1], knots[1, 0], knots[1, 1],
+                                 knots[2, 0], knots[2, 1])
+        return [term / h**order for term in _derivative_coefficients(c, order)]
+
+    def _spool_limits(self) -> tuple[tuple[float, float, str], ...]:
+        """(low, high, group) of the length, its rate, acceleration and jerk, moved inside
+        the limits by SPOOL_BACKOFF (IPOPT meets a bound only to its own tolerance), except
+        a length limit that L0 or L_f sits on."""
+        s, inside = self.problem.settings, 1 - SPOOL_BACKOFF
+        ends = (s.initial_length_m, s.final_length_m)
+        low = s.min_length_m if s.min_length_m in ends else s.min_length_m / inside
+        high = s.max_length_m if s.max_length_m in ends else s.max_length_m * inside
+        return ((low, high, "length"),
+                (-s.max_rate_m_s * inside, s.max_rate_m_s * inside, "rate"),
+                (-s.max_accel_m_s2 * inside, s.max_accel_m_s2 * inside, "acceleration"),
+                (-s.max_jerk_m_s3 * inside, s.max_jerk_m_s3 * inside, "jerk"))
+
+    def _spool_bounds(self, knots, h) -> list:
+        """(rows, labels): L within its bounds, abs(L'), abs(L'') and the jerk within the
+        limits, everywhere in the interval: on the Bernstein coefficients of its pieces
+        (those at the ends are the knots, bounded as variables, except the jerk's)."""
+        rows = []
+        for order, (low, high, group) in enumerate(self._spool_limits()):
+            power = self._piece_derivatives(knots, h, order)
+            bernstein = _bernstein(len(power) - 1)
+            scale = max(abs(low), abs(high))
+            for k in (range(1, len(power) - 1) if order < 3 else range(len(power))):
+                coefficient = sum(bernstein[k, j] * power[j] for j in range(k + 1))
+                rows.append((coefficient / scale, [(group, low / scale, high / scale,
+                                                    k / (len(power) - 1))]))
+        return rows
 
     # ---------------------------------------------------------------- layout
     def _point_parts(self) -> tuple[np.ndarray, np.ndarray]:
         """(offset, share) of t = 0 and the collocation points, (1 + N degree,) each."""
-        parts = [self.mesh.inside(i, self._tau) for i in range(self.transcription.intervals)]
+        parts = [self.mesh.inside(i, self._tau) for i in range(self.mesh.intervals)]
         return (np.concatenate([[0.0], *(p[0] for p in parts)]),
                 np.concatenate([[0.0], *(p[1] for p in parts)]))
 
@@ -289,82 +454,106 @@ class CollocationNLP:
     def mesh_indices(self) -> np.ndarray:
         """(N+1,) the indices of the mesh points among the points (t = 0 and the
         collocation points, the last of each interval being its end)."""
-        return np.arange(self.transcription.intervals + 1) * self.transcription.degree
+        return np.arange(self.mesh.intervals + 1) * self.transcription.degree
 
     def point_times(self, t_f_s: float) -> np.ndarray:
         """(1 + N degree,) t = 0 and the collocation points, s, for a t_f."""
         return Mesh.at(*self._point_parts(), t_f_s)
 
+    def _fixed_profile(self) -> tuple[list, list]:
+        """(L, L') at t = 0 and (L, L', L'') at t_f as the bounds fix them (None: free)."""
+        s = self.problem.settings
+        return ([s.initial_length_m, s.initial_rate_m_s, None],
+                [s.final_length_m, s.final_rate_m_s, 0.0])
+
     def _bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        s, n = self.problem.settings, self.transcription.intervals
+        s, n = self.problem.settings, self.mesh.intervals
         horizon = self.problem.horizon_s / self._t_ref
-        if self.problem.min_time:  # no deployment is faster than at the rate limit
-            t_f = ((s.final_length_m - s.initial_length_m) / s.max_rate_m_s / self._t_ref,
-                   horizon)
+        if self.problem.min_time:  # no manoeuvre is faster than at the rate limit
+            fastest = abs(s.final_length_m - s.initial_length_m) / s.max_rate_m_s
+            t_f = (max(fastest, MIN_TIME_FLOOR * self.problem.horizon_s) / self._t_ref, horizon)
         else:
             t_f = (horizon, horizon)
         x_low = np.full((12, self._npoints), -np.inf)
         x_high = np.full((12, self._npoints), np.inf)
         x_low[:, 0] = x_high[:, 0] = self.problem.initial_state / self._state_scale
-        p_low = np.vstack([np.full(n + 1, LENGTH_FLOOR * s.initial_length_m / s.final_length_m),
-                           -np.ones(n + 1), -np.ones(n + 1)])
-        p_high = np.ones((3, n + 1))
-        start = [s.initial_length_m / s.final_length_m, s.ejection_speed_m_s / s.max_rate_m_s]
-        p_low[0:2, 0] = p_high[0:2, 0] = start
-        p_low[:, -1] = p_high[:, -1] = [1.0, 0.0, 0.0]
-        return (self._pack_scaled(t_f[0], x_low, p_low, -np.ones(n)),
-                self._pack_scaled(t_f[1], x_high, p_high, np.ones(n)))
+        limits = self._spool_limits()[:3]
+        p_low = np.vstack([np.full(n + 1, low) for low, _, _ in limits])
+        p_high = np.vstack([np.full(n + 1, high) for _, high, _ in limits])
+        p_low, p_high = p_low / self._profile_scale[:, None], p_high / self._profile_scale[:, None]
+        for column, values in zip((0, -1), self._fixed_profile()):
+            for row, value in enumerate(values):
+                if value is not None:
+                    p_low[row, column] = p_high[row, column] = value / self._profile_scale[row]
+        return (self._pack_scaled(t_f[0], x_low, p_low), self._pack_scaled(t_f[1], x_high, p_high))
 
     @staticmethod
-    def _pack_scaled(t_f, states, profile, jerk) -> np.ndarray:
-        return np.concatenate([[t_f], np.ravel(states, order="F"), np.ravel(profile, order="F"),
-                               np.ravel(jerk)])
+    def _pack_scaled(t_f, states, profile) -> np.ndarray:
+        return np.concatenate([[t_f], np.ravel(states, order="F"), np.ravel(profile, order="F")])
 
     def pack(self, guess: Guess) -> np.ndarray:
-        """The scaled NLP vector of a guess (SI units)."""
-        return self._pack_scaled(guess.t_f_s / self._t_ref,
-                                 guess.states / self._state_scale[:, None],
-                                 guess.profile / self._profile_scale[:, None],
-                                 guess.jerk / self.problem.settings.max_jerk_m_s3)
+        """The scaled NLP vector of a guess (SI units), within the variables' bounds."""
+        point = self._pack_scaled(guess.t_f_s / self._t_ref,
+                                  guess.states / self._state_scale[:, None],
+                                  guess.profile / self._profile_scale[:, None])
+        return np.clip(point, self.lbx, self.ubx)
 
     def unpack(self, w) -> Solution:
         """The SI solution of an NLP vector; the values the bounds fix are set exactly."""
         w = np.asarray(w, dtype=float).ravel()
         ends = np.cumsum(self._sizes)
-        s = self.problem.settings
         t_f = float(w[0]) * self._t_ref
         states = (w[ends[0]:ends[1]].reshape((12, self._npoints), order="F")
                   * self._state_scale[:, None])
         profile = w[ends[1]:ends[2]].reshape((3, -1), order="F") * self._profile_scale[:, None]
-        profile[0:2, 0] = s.initial_length_m, s.ejection_speed_m_s
-        profile[:, -1] = s.final_length_m, 0.0, 0.0
+        for column, values in zip((0, -1), self._fixed_profile()):
+            for row, value in enumerate(values):
+                if value is not None:
+                    profile[row, column] = value
         states[:, 0] = self.problem.initial_state
-        jerk = w[ends[2]:ends[3]] * s.max_jerk_m_s3
-        return Solution(t_f, self.mesh.times(t_f), self.point_times(t_f), states, profile, jerk)
+        return Solution(t_f, self.mesh.times(t_f), self.point_times(t_f), states, profile)
 
     # ---------------------------------------------------------------- evaluation
-    def history(self, solution: Solution, times_s: np.ndarray) -> dict[str, np.ndarray]:
-        """The NLP's own continuous solution at times in [0, t_f]: the states from each
-        interval's collocation polynomial, (L, L', L'') from its cubic, and the tension
-        and libration the dynamics give for them. Keys ``states`` (n, 12), ``profile``
-        (n, 3), ``tension_N`` (n,), ``libration`` (n, 4)."""
+    def polynomials(self, solution: Solution, times_s: np.ndarray) -> dict[str, np.ndarray]:
+        """The NLP's own continuous solution at times in [0, t_f]: the states and their
+        time derivatives from each interval's collocation polynomial and (L, L', L'')
+        from its quintic. Keys ``interval`` (n,), ``states``, ``rates`` (n, 12) and
+        ``profile`` (n, 3)."""
         times_s = np.asarray(times_s, dtype=float)
         deg = self.transcription.degree
         mesh = solution.mesh_s
         interval = np.clip(np.searchsorted(mesh, times_s, side="right") - 1, 0, mesh.size - 2)
-        tau = (times_s - mesh[interval]) / np.diff(mesh)[interval]
+        h = np.diff(mesh)
+        tau = (times_s - mesh[interval]) / h[interval]
         states = np.empty((times_s.size, 12))
+        rates = np.empty((times_s.size, 12))
         profile = np.empty((times_s.size, 3))
         for i in np.unique(interval):
             at = interval == i
             block = solution.states[:, i * deg: i * deg + deg + 1]
-            states[at] = _lagrange(self._points, tau[at]) @ block.T
-            profile[at] = np.asarray(_cubic(solution.profile[:, i], solution.jerk[i],
-                                            tau[at] * (mesh[i + 1] - mesh[i]))).T
+            states[at] = lagrange(self.points, tau[at]) @ block.T
+            rates[at] = lagrange(self.points, tau[at], derivative=True) @ block.T / h[i]
+            profile[at] = profile_at(solution.profile[:, i], solution.profile[:, i + 1], h[i],
+                                     tau[at]).T
+        return {"interval": interval, "states": states, "rates": rates, "profile": profile}
+
+    def history(self, solution: Solution, times_s: np.ndarray) -> dict[str, np.ndarray]:
+        """:meth:`polynomials` at the times, with the tension and libration the dynamics
+        give for them. Keys ``states`` (n, 12), ``profile`` (n, 3), ``tension_N`` (n,),
+        ``libration`` (n, 4)."""
+        times_s = np.asarray(times_s, dtype=float)
+        values = self.polynomials(solution, times_s)
         _, tension, libration = self.problem.dynamics.function.map(times_s.size)(
-            times_s, states.T, profile.T)
-        return {"states": states, "profile": profile,
+            times_s, values["states"].T, values["profile"].T)
+        return {"states": values["states"], "profile": values["profile"],
                 "tension_N": np.asarray(tension).ravel(), "libration": np.asarray(libration).T}
+
+    def guess_from(self, solution: Solution, name: str) -> Guess:
+        """The point of a solution found on a coarser mesh (one this mesh divides): its
+        polynomials at this mesh's points, so the profile is the same quintics."""
+        values = self.polynomials(solution, self.point_times(solution.t_f_s))
+        return Guess(name, solution.t_f_s, values["states"].T,
+                     values["profile"][self.mesh_indices].T)
 
     def worst_violation(self, g: np.ndarray, t_f_s: float) -> tuple[str, float, float]:
         """(group, violation, time s) of the constraint row farthest outside its bounds
@@ -374,14 +563,3 @@ class CollocationNLP:
         k = int(np.argmax(violation))
         return (self.groups[k], float(violation[k]),
                 float(self._row_offset[k] + self._row_share[k] * t_f_s))
-
-
-def _cubic(start, jerk, s):
-    """(L, L', L'') at the offsets s (s, a row) from a mesh point with the values ``start``
-    (3,) and a constant jerk: a (3, len(s)) matrix (casadi symbols or numbers)."""
-    if not isinstance(s, (ca.MX, ca.SX, ca.DM)):
-        s = ca.DM(np.atleast_1d(s)).T
-    length = start[0] + start[1] * s + 0.5 * start[2] * s**2 + jerk * s**3 / 6
-    rate = start[1] + start[2] * s + 0.5 * jerk * s**2
-    accel = start[2] + jerk * s
-    return ca.vertcat(length, rate, accel)

@@ -6,8 +6,8 @@ profile written as a CSV file, the scenario's ``[tether] profile`` set to it, an
 ``simulate()``). The realised minimum tension is the minimum of the continuous tension
 (:func:`tether_ocp.tension.minimum_tension`, via ``Trajectory.tension_minimum``); the
 libration and its rates come from :func:`tether_ocp.libration.libration_state`.
-A bound counts as violated when the re-simulation misses it by more than
-:data:`VERIFY_TOLERANCE` of the bound.
+The tension must stay at or above the margin exactly; any other bound counts as violated
+when the re-simulation misses it by more than :data:`VERIFY_TOLERANCE` of the bound.
 """
 
 from __future__ import annotations
@@ -27,9 +27,13 @@ from tether_ocp.simulation import simulate
 from tether_ocp.tables import write_csv
 from tether_ocp.trajectory import Trajectory
 
-VERIFY_TOLERANCE = 1e-3
-"""Relative amount by which a re-simulated value may miss its bound (the tension, e.g.,
-must reach margin (1 - 1e-3))."""
+VERIFY_TOLERANCE = 1e-9
+"""Relative amount by which a re-simulated final libration value or a spool extreme may
+miss its bound (IPOPT's own accuracy); the tension may not miss the margin at all."""
+
+DONE_TOLERANCE = 1e-3
+"""A baseline has done its manoeuvre once L and L' are this close to their final values
+(relative to L_f and to the rate limit)."""
 
 OUTPUTS_PER_INTERVAL = 8
 """Re-simulation outputs per mesh interval of the optimum (at least; and at least one per
@@ -63,15 +67,14 @@ class ProfileRun:
 
     def within_final_bounds(self, problem: DeploymentProblem) -> np.ndarray:
         """(n,) whether the final conditions hold at each output: abs(alpha), abs(beta),
-        abs(alpha'), abs(beta') within their bounds, and the tether deployed (L within
-        VERIFY_TOLERANCE of L_f, abs(L') within VERIFY_TOLERANCE of the rate limit)."""
+        abs(alpha'), abs(beta') within their bounds, and the manoeuvre done (L within 1e-3
+        of L_f, L' within 1e-3 of the rate limit of the final rate)."""
         s = problem.settings
         _, rate, _ = self.profile.evaluate(self.trajectory.t_s)
-        deployed = ((np.abs(self.trajectory.length_m - s.final_length_m)
-                     <= VERIFY_TOLERANCE * s.final_length_m)
-                    & (np.abs(rate) <= VERIFY_TOLERANCE * s.max_rate_m_s))
-        return deployed & np.all(np.abs(self.libration) <= problem.final_libration_bounds,
-                                 axis=1)
+        done = ((np.abs(self.trajectory.length_m - s.final_length_m)
+                 <= DONE_TOLERANCE * s.final_length_m)
+                & (np.abs(rate - s.final_rate_m_s) <= DONE_TOLERANCE * s.max_rate_m_s))
+        return done & np.all(np.abs(self.libration) <= problem.final_libration_bounds, axis=1)
 
     def columns(self) -> dict[str, np.ndarray]:
         """The deployment table (:data:`TRAJECTORY_COLUMNS`) on the outputs."""
@@ -127,6 +130,17 @@ def libration_history(problem: DeploymentProblem, trajectory: Trajectory) -> np.
     return np.asarray(libration).T
 
 
+@dataclass(frozen=True)
+class Miss:
+    """A bound the re-simulation misses: the bound's name (``"tension"``, ``"ceiling"``,
+    ``"final alpha"``, ..., or a spool key), by how much relative to the bound, and the
+    phrase for the user."""
+
+    bound: str
+    excess_rel: float
+    phrase: str
+
+
 @dataclass
 class Verification:
     """What the re-simulation of an optimum realised, against the problem's bounds.
@@ -138,9 +152,9 @@ class Verification:
     tension_difference_rel : the largest abs(optimiser - re-simulated tension) over the
         outputs, divided by the peak re-simulated tension.
     optimiser : the optimiser's history at the re-simulation's outputs (``tension_N``, ...).
-    spool : the profile's exact extremes: ``length_max_m``, ``rate_max_m_s``,
-        ``accel_max_m_s2``, ``jerk_max_m_s3`` (largest magnitudes).
-    violations : one phrase per bound the re-simulation misses (empty: verified).
+    spool : the profile's exact extremes: ``length_min_m``, ``length_max_m`` and the
+        largest magnitudes ``rate_max_m_s``, ``accel_max_m_s2``, ``jerk_max_m_s3``.
+    misses : every bound the re-simulation misses (empty: verified).
     """
 
     run: ProfileRun
@@ -148,16 +162,28 @@ class Verification:
     tension_difference_rel: float
     optimiser: dict[str, np.ndarray]
     spool: dict[str, float]
-    violations: list[str] = field(default_factory=list)
+    misses: list[Miss] = field(default_factory=list)
 
     @property
     def verified(self) -> bool:
-        return not self.violations
+        return not self.misses
+
+    @property
+    def violations(self) -> list[str]:
+        """One phrase per missed bound."""
+        return [miss.phrase for miss in self.misses]
+
+    @property
+    def worst_excess_rel(self) -> float:
+        """The largest relative miss of a bound (0 if every bound holds)."""
+        return max((miss.excess_rel for miss in self.misses), default=0.0)
 
 
 def verify(problem: DeploymentProblem, profile: KnotProfile, intervals: int,
            optimiser_history, progress=None) -> Verification:
-    """Re-simulate an optimal profile over [0, t_f] and check every bound.
+    """Re-simulate an optimal profile over [0, t_f] and check every bound: the continuous
+    tension against the margin exactly and against the ceiling, the final libration, and
+    the profile's exact extremes against the spool limits, those within VERIFY_TOLERANCE.
 
     Parameters
     ----------
@@ -177,26 +203,36 @@ def verify(problem: DeploymentProblem, profile: KnotProfile, intervals: int,
                             run.libration[-1, 2:]])
     optimiser = optimiser_history(trajectory.t_s)
     difference = np.max(np.abs(optimiser["tension_N"] - trajectory.tension_N))
-    spool = {"length_max_m": profile.derivative_range(0)[1]}
+    spool = dict(zip(("length_min_m", "length_max_m"), profile.derivative_range(0)))
     for order, key in ((1, "rate_max_m_s"), (2, "accel_max_m_s2"), (3, "jerk_max_m_s3")):
         spool[key] = max(abs(value) for value in profile.derivative_range(order))
     verification = Verification(run, final, float(difference / trajectory.tension_N.max()),
                                 optimiser, spool)
+    misses = verification.misses
+    minimum, peak = trajectory.tension_minimum, trajectory.tension_peak
+    if minimum.tension_N < s.tension_margin_N:
+        misses.append(Miss("tension", 1 - minimum.tension_N / s.tension_margin_N,
+                           f"the tension falls to {minimum.tension_N:.7g} N at t = "
+                           f"{minimum.t_s:.2f} s, below the margin {s.tension_margin_N:g} N"))
+    if s.max_tension_N is not None and peak.tension_N > s.max_tension_N:
+        misses.append(Miss("ceiling", peak.tension_N / s.max_tension_N - 1,
+                           f"the tension rises to {peak.tension_N:.7g} N at t = "
+                           f"{peak.t_s:.2f} s, above the ceiling {s.max_tension_N:g} N"))
     slack = 1 + VERIFY_TOLERANCE
-    minimum = trajectory.tension_minimum
-    if minimum.tension_N < s.tension_margin_N * (1 - VERIFY_TOLERANCE):
-        verification.violations.append(
-            f"the tension falls to {minimum.tension_N:.4g} N at t = {minimum.t_s:.2f} s, below "
-            f"the margin {s.tension_margin_N:g} N")
     names = ("alpha", "beta", "alpha_dot", "beta_dot")
     for name, value, bound in zip(names, final, problem.final_libration_bounds):
         if abs(value) > bound * slack:
-            shown = (f"{math.degrees(value):.4g} deg (bound {math.degrees(bound):g})"
-                     if name in ("alpha", "beta") else f"{value:.4g} rad/s (bound {bound:g})")
-            verification.violations.append(f"final {name} is {shown}")
-    for key, bound in (("length_max_m", s.final_length_m), ("rate_max_m_s", s.max_rate_m_s),
+            shown = (f"{math.degrees(value):.7g} deg (bound {math.degrees(bound):g})"
+                     if name in ("alpha", "beta") else f"{value:.7g} rad/s (bound {bound:g})")
+            misses.append(Miss(f"final {name}", abs(value) / bound - 1,
+                               f"final {name} is {shown}"))
+    if spool["length_min_m"] < s.min_length_m / slack:
+        misses.append(Miss("length_min_m", 1 - spool["length_min_m"] / s.min_length_m,
+                           f"the profile's length_min_m is {spool['length_min_m']:.7g} (limit "
+                           f"{s.min_length_m:g})"))
+    for key, bound in (("length_max_m", s.max_length_m), ("rate_max_m_s", s.max_rate_m_s),
                        ("accel_max_m_s2", s.max_accel_m_s2), ("jerk_max_m_s3", s.max_jerk_m_s3)):
         if spool[key] > bound * slack:
-            verification.violations.append(f"the profile's {key} is {spool[key]:.4g} "
-                                           f"(limit {bound:g})")
+            misses.append(Miss(key, spool[key] / bound - 1, f"the profile's {key} is "
+                               f"{spool[key]:.7g} (limit {bound:g})"))
     return verification
