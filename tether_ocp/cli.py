@@ -460,7 +460,7 @@ def _deploy(args: argparse.Namespace) -> int:
     print(result.message, file=sys.stderr)
     if args.summary:
         print(json.dumps(summary))
-    return EXIT_VIOLATED if result.status == "violated" else EXIT_OK
+    return EXIT_OK if result.status == "verified" else EXIT_VIOLATED
 
 
 def _warn(message, category, filename, lineno, file=None, line=None) -> None:

@@ -95,13 +95,14 @@ def _paper_figures(scenarios: Path) -> dict[str, Callable[[], Figure]]:
             for key in PAPER_FIGURES}
 
 
-def _deployment_figure(scenarios: Path) -> Figure:
-    """The optimal deployment of deploy_10m, re-simulated, against the baselines."""
+def _manoeuvre_figure(scenarios: Path, name: str) -> Figure:
+    """The optimal length manoeuvre of a shipped scenario (deploy_10m,
+    damp_libration_10m), refined and re-simulated, against its baselines."""
     from tether_ocp.deployment.baselines import evaluate_baselines
     from tether_ocp.deployment.plots import deployment_figure
     from tether_ocp.deployment.solve import optimize_deployment
 
-    result = optimize_deployment(load_scenario(scenarios / "deploy_10m.toml"))
+    result = optimize_deployment(load_scenario(scenarios / f"{name}.toml"))
     return deployment_figure(result, evaluate_baselines(result.problem))
 
 
@@ -143,7 +144,8 @@ def gallery_figures(scenarios: str | Path, work_precision: str | Path | None = N
     scenarios = Path(scenarios)
     figures = {
         **_paper_figures(scenarios),
-        "deployment": lambda: _deployment_figure(scenarios),
+        "deployment": lambda: _manoeuvre_figure(scenarios, "deploy_10m"),
+        "damp_libration": lambda: _manoeuvre_figure(scenarios, "damp_libration_10m"),
         "envelope_angles": lambda: _envelope_figure(scenarios, "angles"),
         "envelope_rates": lambda: _envelope_figure(scenarios, "rates"),
         "monte_carlo": lambda: _sweep_figure(scenarios),

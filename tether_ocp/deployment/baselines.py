@@ -1,21 +1,27 @@
-"""Two classic deployments to judge the optimum against, each propagated with the full model.
+"""The classic length manoeuvres to judge the optimum against, each propagated with the full
+model.
 
-* **Constant deceleration** from the ejection speed to rest at L_f: L'' = -a with
-  a = L'(0)^2 / (2 (L_f - L0)) nearly (the jerk limit adds a ramp of L'' back to zero at the
-  end, solved for so that L stops exactly at L_f). It keeps the tension up (braking pulls
-  the tether taut) but ends with the tether lagging and turning backwards at about -n:
-  tens of degrees of libration that then never decay.
+* **Constant deceleration** (deployment) from the ejection speed to rest at L_f: L'' = -a
+  with a = L'(0)^2 / (2 (L_f - L0)) nearly (the jerk limit adds a ramp of L'' back to zero at
+  the end, solved for so that L stops exactly at L_f). It keeps the tension up (braking
+  pulls the tether taut) but ends with the tether lagging and turning backwards at about
+  -n: tens of degrees of libration that then never decay.
+* **Constant rate** (retrieval): reel in at the rate limit, with smoothstep ramps from and
+  to rest within the acceleration and jerk limits. As L shrinks the Coriolis term spins the
+  line up (its angular momentum about the centre of mass, (alpha' + n) L^2, is nearly
+  kept over a fast retrieval), the instability retrieval is known for.
 * **Rupp's tension control law** (C. C. Rupp, "A tether tension control law for tethered
   subsatellites deployed along local vertical", NASA TM X-64963, 1975): the spool holds the
   tension at T = m_red n^2 [a (L - L_c) + b L'/n + 3 L_c], commanded length L_c = L_f,
   m_red = m1 m2 / m. 3 m_red n^2 L_c is the equilibrium tension, a > 3 and b > 0 make L = L_c
-  stable and couple the libration into the length so that it is damped. Tuned to the same
-  limits here: the length loop is critically damped with the rate that just stops the
-  ejection at L_f without overshoot in the linear model, omega = L'(0) / ((L_f - L0) n),
-  a = 3 + omega^2, b = 2 omega (in units of n). The closed loop is integrated with the
-  length as a state (L'' is what makes the tether carry the commanded tension,
-  :meth:`DeploymentDynamics.acceleration_for_tension`), sampled into knots, and those are
-  propagated like any profile.
+  stable and couple the libration into the length so that it is damped; the same law run
+  in reverse (L_c below L0) retrieves, and with L_c = L0 it damps a libration. Tuned to the
+  same limits here: the length loop is critically damped with the rate that just stops the
+  initial rate at L_f without overshoot in the linear model,
+  omega = max(abs(L'(0)) / (abs(L_f - L0) n), 1), a = 3 + omega^2, b = 2 omega (in units
+  of n). The closed loop is integrated with the length as a state (L'' is what makes the
+  tether carry the commanded tension, :meth:`DeploymentDynamics.acceleration_for_tension`),
+  sampled into knots, and those are propagated like any profile.
 """
 
 from __future__ import annotations
@@ -45,7 +51,7 @@ def constant_deceleration(problem: DeploymentProblem) -> KnotProfile:
         jerk limit cannot end it within the distance.
     """
     s = problem.settings
-    v0, distance, jerk = s.ejection_speed_m_s, s.final_length_m - s.initial_length_m, s.max_jerk_m_s3
+    v0, distance, jerk = s.initial_rate_m_s, s.final_length_m - s.initial_length_m, s.max_jerk_m_s3
     if v0 <= 0:
         raise ValueError("no ejection speed: nothing to decelerate")
 
@@ -72,6 +78,30 @@ def constant_deceleration(problem: DeploymentProblem) -> KnotProfile:
                        [v0, v1, 0.0], [-a, -a, 0.0])
 
 
+def constant_rate(problem: DeploymentProblem) -> KnotProfile:
+    """The constant-rate retrieval of the module docstring: from rest at L0 to rest at L_f
+    at the rate limit, each ramp the quintic smoothstep whose peak acceleration
+    (15/8 v/t_r) and jerk (10 v/t_r^2) are within the limits.
+
+    Raises
+    ------
+    ValueError : not a retrieval from rest to rest, or too short for the two ramps.
+    """
+    s = problem.settings
+    if s.manoeuvre != "retrieval" or s.initial_rate_m_s != 0 or s.final_rate_m_s != 0:
+        raise ValueError("a constant-rate retrieval goes from rest to rest, inwards")
+    v = s.max_rate_m_s
+    ramp = max(15 / 8 * v / s.max_accel_m_s2, math.sqrt(10 * v / s.max_jerk_m_s3))
+    cruise = (s.initial_length_m - s.final_length_m - v * ramp) / v
+    if cruise < 0:
+        raise ValueError(f"the {s.initial_length_m - s.final_length_m:g} m retrieval is "
+                         f"shorter than its two ramps to {v:g} m/s")
+    times = np.cumsum([0.0, ramp, cruise, ramp])
+    lengths = [s.initial_length_m, s.initial_length_m - 0.5 * v * ramp,
+               s.final_length_m + 0.5 * v * ramp, s.final_length_m]
+    return KnotProfile(times, lengths, [0.0, -v, -v, 0.0], [0.0] * 4)
+
+
 @dataclass(frozen=True)
 class RuppGains:
     """The gains of Rupp's law, dimensionless (length in m, rate in units of n)."""
@@ -84,8 +114,9 @@ class RuppGains:
         """The gains of the module docstring: critical damping at the rate that stops the
         ejection at L_f."""
         s = problem.settings
-        omega = s.ejection_speed_m_s / ((s.final_length_m - s.initial_length_m)
-                                        * problem.dynamics.mean_motion_rad_s)
+        distance = abs(s.final_length_m - s.initial_length_m)
+        omega = (abs(s.initial_rate_m_s) / (distance * problem.dynamics.mean_motion_rad_s)
+                 if distance > 0 else 0.0)
         omega = max(omega, 1.0)  # at least the orbital rate, so that a > 3 holds
         return cls(3.0 + omega**2, 2.0 * omega)
 
@@ -116,7 +147,7 @@ class BaselineResult:
 
     Attributes
     ----------
-    name : ``"constant deceleration"`` or ``"Rupp tension law"``.
+    name : the baseline's name (:func:`baselines`).
     run : the propagation (None if the baseline cannot be built: see ``message``).
     tension_min_N : the minimum of the continuous tension over the horizon, N.
     bounds_met_t_s : the first output time at which the final conditions hold at once
@@ -146,14 +177,24 @@ class BaselineResult:
         return figures
 
 
+def baselines(problem: DeploymentProblem) -> tuple[tuple[str, object], ...]:
+    """(name, profile builder) of the manoeuvre's baselines."""
+    manoeuvre = problem.settings.manoeuvre
+    if manoeuvre == "deployment":
+        return ("constant deceleration", constant_deceleration), ("Rupp tension law", rupp_law)
+    if manoeuvre == "retrieval":
+        return (("constant rate", constant_rate),
+                ("Rupp tension law in reverse", rupp_law))
+    return (("Rupp tension law", rupp_law),)
+
+
 def evaluate_baselines(problem: DeploymentProblem, progress=None) -> list[BaselineResult]:
     """Both baselines over the problem's horizon (at the scenario's output step), each with
     its figures."""
     step = problem.scenario.propagation.output_step_s
     horizon = problem.horizon_s
     results = []
-    for name, build in (("constant deceleration", constant_deceleration),
-                        ("Rupp tension law", rupp_law)):
+    for name, build in baselines(problem):
         try:  # a baseline the limits rule out, or whose tether is slack from the start
             profile = build(problem)
             run = propagate_profile(problem, profile, horizon, step, progress)

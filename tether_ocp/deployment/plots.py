@@ -37,6 +37,9 @@ def deployment_figure(result: DeploymentResult, baselines: Sequence[BaselineResu
         axes[3].plot(hours, table["alpha_deg"], **style)
     axes[2].axhline(s.tension_margin_N * 1e3, color="tab:red", ls="--", lw=0.8,
                     label="tension margin")
+    if s.max_tension_N is not None:
+        axes[2].axhline(s.max_tension_N * 1e3, color="tab:purple", ls="--", lw=0.8,
+                        label="tension ceiling")
     bound = math.degrees(s.final_alpha_max_rad)
     axes[3].axhspan(-bound, bound, color="tab:green", alpha=0.15, label="final bound")
     labels = ("length L (m)", "rate L' (m/s)", "tension (mN)", "alpha, in-plane (deg)")
