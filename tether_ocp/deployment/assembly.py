@@ -2,14 +2,13 @@
 
 Every mesh interval contributes the same constraints and objective term, a function of its
 own few variables (its states, its two knots, t_f) and of constants (its place in the
-mesh). CasADi derives the whole NLP's Jacobian and Hessian of the Lagrangian from the NLP's
-graph: expanded to SX that graph grows with the mesh, and building the derivatives cost
-4.8 s of a 48-interval deploy_10m solve, against 4.8 s for IPOPT itself (without the
-expansion, evaluating them cost 3x per iteration). Here each piece (a :class:`Block`) is
-differentiated once, as SX, and mapped over its copies; the derivatives' nonzeros are
-scattered into the NLP's by a constant sparse matrix (summing where copies share
-variables). The derivatives are handed to ``nlpsol`` as its ``grad_f``, ``jac_g`` and
-``hess_lag`` options; the same NLP to 5e-10 in t_f, built in 0.2 s instead of 5.
+mesh). CasADi would derive the whole NLP's Jacobian and Hessian of the Lagrangian from the
+NLP's graph, which grows with the mesh: expanded to SX, building them costs as much as the
+solve, and each refined mesh builds them again; unexpanded, evaluating them is several times
+slower. Here each piece (a :class:`Block`) is differentiated once, as SX, and mapped over
+its copies; the derivatives' nonzeros are scattered into the NLP's by a constant sparse
+matrix (summing where copies share variables) and handed to ``nlpsol`` as its ``grad_f``,
+``jac_g`` and ``hess_lag`` options (``benchmarks/deployment.py`` measures both ways).
 """
 
 from __future__ import annotations
