@@ -17,6 +17,8 @@ from tether_ocp.cli import EXIT_ERROR, EXIT_OK, EXIT_SLACK, main
 from tether_ocp.trajectory import COLUMNS
 
 SCENARIOS = sorted((Path(__file__).parents[1] / "scenarios").glob("*.toml"))
+BASELINE = Path(__file__).parents[1] / "scenarios" / "deploy_10m.toml"
+"""A 10 m tether at rest on the local vertical: the paper's baseline tension."""
 SUMMARY_KEYS = {
     "tension_min_N", "tension_min_t_s", "tension_max_N", "tension_mean_N", "alpha_min_deg", "alpha_max_deg",
     "beta_min_deg", "beta_max_deg", "length_error_max_m", "energy_rel_drift", "slack_t_s",
@@ -61,7 +63,7 @@ def test_every_scenario_runs_through_the_cli(path, tmp_path, capsys):
 
 def test_summary_values_of_the_baseline(capsys):
     """The baseline's summary: taut, the paper's 0.144 mN, energy drift reported."""
-    assert main(["run", str(SCENARIOS[0]), "--summary"]) == EXIT_OK
+    assert main(["run", str(BASELINE), "--summary"]) == EXIT_OK
     summary = json.loads(capsys.readouterr().out)
     assert round(summary["tension_mean_N"] * 1e3, 4) == 0.1440
     assert summary["slack_t_s"] is None and summary["energy_rel_drift"] < 1e-9
@@ -69,7 +71,7 @@ def test_summary_values_of_the_baseline(capsys):
 
 def test_bad_scenario_is_one_line_on_stderr(tmp_path, capsys):
     bad = tmp_path / "bad.toml"
-    bad.write_text(SCENARIOS[0].read_text().replace("m1_kg = 15.0", "m1_kg = -15.0"))
+    bad.write_text(BASELINE.read_text().replace("m1_kg = 15.0", "m1_kg = -15.0"))
     assert main(["run", str(bad), "--summary"]) == EXIT_ERROR
     captured = capsys.readouterr()
     assert captured.out == ""
@@ -83,7 +85,7 @@ def test_bad_scenario_is_one_line_on_stderr(tmp_path, capsys):
     ("propagation.integrator='rk4'", "[propagation] integrator"),
 ])
 def test_bad_override_names_the_key(override, key, capsys):
-    assert main(["run", str(SCENARIOS[0]), "--set", override]) == EXIT_ERROR
+    assert main(["run", str(BASELINE), "--set", override]) == EXIT_ERROR
     assert key in capsys.readouterr().err
 
 
@@ -107,7 +109,7 @@ def test_integrator_that_cannot_take_the_model_is_one_line(capsys):
 
 
 def test_unknown_output_type_is_refused(tmp_path, capsys):
-    assert main(["run", str(SCENARIOS[0]), "--out", str(tmp_path / "x.xlsx")]) == EXIT_ERROR
+    assert main(["run", str(BASELINE), "--out", str(tmp_path / "x.xlsx")]) == EXIT_ERROR
     assert ".csv or .nc" in capsys.readouterr().err
 
 
@@ -129,7 +131,7 @@ def test_slack_run_stops_and_still_writes(tmp_path, capsys):
 def test_console_script(tmp_path):
     """The installed command works as the README's quick start shows."""
     result = subprocess.run(
-        ["tether-ocp", "run", str(SCENARIOS[0]), "--summary", "--set",
+        ["tether-ocp", "run", str(BASELINE), "--summary", "--set",
          "propagation.duration_s=600"], capture_output=True, text=True, check=True)
     assert json.loads(result.stdout)["t_end_s"] == 600.0
     assert result.stderr  # progress goes to stderr

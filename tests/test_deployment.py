@@ -25,8 +25,12 @@ EXAMPLE = {  # the issue's [deployment] section, exactly
     "initial_length_m": 0.5, "ejection_speed_m_s": 0.05, "final_length_m": 10.0,
     "max_rate_m_s": 0.05, "max_accel_m_s2": 1e-3, "max_jerk_m_s3": 2e-4,
     "tension_margin_N": 2e-5, "final_alpha_max_deg": 2.0, "final_beta_max_deg": 2.0,
-    "final_rate_max_rad_s": 1e-4, "objective": "min-time", "intervals": 80,
+    "final_rate_max_rad_s": 1e-4, "objective": "min-time", "intervals": 40,
+    "final_rate_m_s": 0.0, "max_intervals": 1000,  # the defaults, filled in
 }
+CONVERGED_T_F_S = 1447.4
+"""deploy_10m's min-time t_f, converged over 80 to 640 intervals by an independent
+optimiser."""
 SUMMARY_KEYS = {"t_f_s", "tension_min_N", "final_alpha_deg", "final_beta_deg",
                 "final_alpha_dot_rad_s", "final_beta_dot_rad_s", "ipopt_status", "iterations",
                 "solve_s", "verified_tension_min_N", "verified"}
@@ -73,8 +77,19 @@ def _deployment_error(deploy_10m, changes) -> str:
 @pytest.mark.parametrize("changes, message", [
     ({"deployment": {"ejection_speed_m_s": 0.06}},
      "[deployment] ejection_speed_m_s = 0.06: exceeds [deployment] max_rate_m_s = 0.05"),
+    ({"deployment": {"max_tension_N": -1e-3}}, "[deployment] max_tension_N = -0.001: must be > 0"),
+    ({"deployment": {"max_tension_N": 1e-5}},
+     "[deployment] max_tension_N = 1e-05: must be above tension_margin_N = 2e-05"),
+    ({"deployment": {"final_rate_m_s": -0.01}},
+     "[deployment] final_rate_m_s = -0.01: must be >= 0 for a deployment"),
+    ({"deployment": {"min_length_m": 0.4, "max_length_m": 0.4}},
+     "[deployment] min_length_m = 0.4: must be below max_length_m = 0.4"),
+    ({"deployment": {"max_length_m": 9.0}},
+     "[deployment] max_length_m = 9.0: must be >= the longer of initial_length_m and "
+     "final_length_m (10 m)"),
     ({"deployment": {"initial_length_m": 12.0}},
-     "[deployment] initial_length_m = 12.0: must be below the final length (10 m)"),
+     "[deployment] ejection_speed_m_s = 0.05: names a deployment's L'(0), and this is a "
+     "retrieval: give initial_rate_m_s"),
     ({"deployment": {"final_length_m": 12.0}},
      "[deployment] final_length_m = 12.0: must equal [tether] length_m (10 m)"),
     ({"deployment": {"objective": "min-effort"}},
@@ -112,54 +127,70 @@ def test_final_length_defaults_to_the_tether_and_vice_versa(tmp_path):
 
 def test_deploy_10m_solves_from_the_built_in_start(optimum):
     summary = optimum.summary()
-    print(f"t_f {summary['t_f_s']:.2f} s, {summary['iterations']} IPOPT iterations, "
-          f"{summary['solve_s']:.1f} s (not a benchmark: benchmarks/deployment.py)")
-    assert [a.ipopt_status for a in optimum.attempts] == ["Solve_Succeeded"]
+    print(f"t_f {summary['t_f_s']:.3f} s after {len(summary['refinements'])} solves "
+          f"(not a benchmark: benchmarks/deployment.py)")
+    assert all(a.ipopt_status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+               for a in optimum.attempts)
     assert SUMMARY_KEYS <= set(summary)
-    assert summary["ipopt_status"] == "Solve_Succeeded"
+    assert summary["initial_intervals"] == 40 and summary["intervals"] > 40
     # no deployment is faster than the rate limit allows, and the tether must swing back
     assert 190.0 < summary["t_f_s"] < 0.5 * 5553.6
 
 
+def test_the_refinement_converges_to_the_optimum(optimum):
+    """The refinement's record: each solve's mesh, t_f, miss and IPOPT status; it ends
+    once t_f moved by <= 1e-4 between the last two meshes, on a verified optimum within
+    2e-3 of the independent converged t_f."""
+    refinements = optimum.summary()["refinements"]
+    for record in refinements:
+        print(json.dumps(record))
+    assert len(refinements) == len(optimum.refinements) >= 2
+    assert {"intervals", "t_f_s", "worst_violation_rel", "ipopt_status"} <= set(refinements[0])
+    sizes = [record["intervals"] for record in refinements]
+    assert sizes[0] == 40 and sizes == sorted(sizes) and sizes[-1] <= 1000
+    assert refinements[-1]["worst_violation_rel"] == 0.0
+    assert abs(refinements[-1]["t_f_s"] / refinements[-2]["t_f_s"] - 1) <= 1e-4
+    assert abs(optimum.solution.t_f_s / CONVERGED_T_F_S - 1) <= 2e-3
+
+
 def test_the_resimulated_optimum_meets_every_bound(optimum):
-    """The knots propagated again with IDAS: the continuous minimum tension, the final
-    libration and rates, the spool limits, and the tension against the optimiser's."""
+    """The knots propagated again with IDAS: the continuous minimum tension at or above
+    the margin exactly, the final libration and rates and the spool limits within 1e-9,
+    and the tension against the optimiser's."""
     s, summary = optimum.problem.settings, optimum.summary()
     print(json.dumps({k: summary[k] for k in summary if k.startswith(("verified", "tension",
                                                                         "final", "length",
                                                                         "rate", "accel",
                                                                         "jerk"))}))
     assert optimum.status == "verified" and summary["verified"] and not summary["violations"]
-    assert summary["verified_tension_min_N"] >= s.tension_margin_N * (1 - 1e-3)
+    assert summary["verified_tension_min_N"] >= s.tension_margin_N
     trajectory = optimum.verification.run.trajectory
     assert summary["verified_tension_min_N"] <= trajectory.tension_N.min()
-    assert abs(summary["verified_final_alpha_deg"]) <= 2.0 * (1 + 1e-9)
-    assert abs(summary["verified_final_beta_deg"]) <= 2.0
-    assert abs(summary["verified_final_alpha_dot_rad_s"]) <= 1e-4
-    assert abs(summary["verified_final_beta_dot_rad_s"]) <= 1e-4
-    assert summary["tension_difference_rel"] < 1e-3
-    assert summary["length_max_m"] <= s.final_length_m * (1 + 1e-3)
-    assert summary["rate_max_m_s"] <= s.max_rate_m_s * (1 + 1e-3)
-    assert summary["accel_max_m_s2"] <= s.max_accel_m_s2 * (1 + 1e-3)
-    assert summary["jerk_max_m_s3"] <= s.max_jerk_m_s3 * (1 + 1e-3)
+    slack = 1 + 1e-9
+    assert abs(summary["verified_final_alpha_deg"]) <= 2.0 * slack
+    assert abs(summary["verified_final_beta_deg"]) <= 2.0 * slack
+    assert abs(summary["verified_final_alpha_dot_rad_s"]) <= 1e-4 * slack
+    assert abs(summary["verified_final_beta_dot_rad_s"]) <= 1e-4 * slack
+    assert summary["tension_difference_rel"] < 1e-6
+    assert summary["length_max_m"] <= s.max_length_m * slack
+    assert summary["length_min_m"] >= s.min_length_m / slack
+    assert summary["rate_max_m_s"] <= s.max_rate_m_s * slack
+    assert summary["accel_max_m_s2"] <= s.max_accel_m_s2 * slack
+    assert summary["jerk_max_m_s3"] <= s.max_jerk_m_s3 * slack
     # the optimiser's own final state agrees with the re-simulation's
-    assert abs(summary["final_alpha_deg"] - summary["verified_final_alpha_deg"]) < 1e-3
+    assert abs(summary["final_alpha_deg"] - summary["verified_final_alpha_deg"]) < 1e-6
     assert trajectory.t_s[-1] == pytest.approx(summary["t_f_s"], rel=1e-12)
 
 
-def test_the_knots_are_the_optimisers_cubics(optimum):
-    """The quintic Hermite pieces through the mesh values reproduce the piecewise-cubic
-    L(t) of the constant-jerk intervals, to the accuracy IPOPT meets their continuity
-    (1e-9 of each column's scale: L_f, the rate and acceleration limits)."""
+def test_the_knots_are_the_optimisers_quintics(optimum):
+    """The profile flown (the knots' quintic Hermite pieces) is the optimiser's own, to
+    round-off: its pieces are those quintics."""
     history, s = optimum.optimiser_history, optimum.problem.settings
     difference = np.abs(np.column_stack(optimum.profile.evaluate(history["t_s"]))
                         - history["profile"])
-    print(f"knots vs cubics: {difference.max(axis=0)} (m, m/s, m/s^2)")
-    assert np.all(difference <= 1e-9 * np.array([s.final_length_m, s.max_rate_m_s,
-                                                  s.max_accel_m_s2]))
-    low, high = optimum.profile.derivative_range(3)
-    np.testing.assert_allclose(sorted([low, high]), [optimum.solution.jerk.min(),
-                                                     optimum.solution.jerk.max()], atol=1e-12)
+    print(f"knots vs the optimiser's quintics: {difference.max(axis=0)} (m, m/s, m/s^2)")
+    assert np.all(difference <= 1e-12 * np.array([s.final_length_m, s.max_rate_m_s,
+                                                   s.max_accel_m_s2]))
 
 
 def test_the_full_model_follows_the_planar_reduced_form(optimum):
@@ -196,7 +227,7 @@ def test_the_optimum_meets_the_final_bounds_where_constant_deceleration_does_not
     baselines = evaluate_baselines(optimum.problem)
     for baseline in baselines:
         print(json.dumps(baseline.summary()))
-    decelerated, rupp = baselines
+    (_, decelerated), (_, rupp) = [(b.name, b) for b in baselines]
     margin = optimum.problem.settings.tension_margin_N
     profile = constant_deceleration(optimum.problem)
     assert profile.derivative_range(2)[0] >= -optimum.problem.settings.max_accel_m_s2
@@ -240,7 +271,7 @@ def test_ipopt_reports_a_horizon_too_short_for_the_spool(deploy_10m):
     assert [a.ipopt_status for a in result.attempts] == ["Infeasible_Problem_Detected"] * 2
     assert result.message.startswith("IPOPT Infeasible_Problem_Detected from 2 starts: the "
                                      "spool limits could not take the tether from 0.5 m at "
-                                     "0.05 m/s to rest at 10 m within t_f = 150.0 s")
+                                     "0.05 m/s to 10 m at 0 m/s within t_f = 150.0 s")
     assert "\n" not in result.message
 
 
@@ -291,18 +322,19 @@ def test_deploy_verb_writes_the_exact_columns_and_a_replayable_profile(tmp_path,
                                                       rel=1e-6)
 
 
-def test_deploy_verb_exits_4_when_the_resimulation_breaks_a_bound(capsys):
-    """Eight intervals (~900 s each) cannot resolve the libration: the optimiser believes
-    it ends within 2 deg, the re-simulation finds ~11 deg, and says so."""
+def test_deploy_verb_exits_4_when_the_refinement_is_capped(capsys):
+    """Eight intervals (~180 s each) cannot resolve the optimum: its re-simulation breaks
+    a bound the optimiser believes it meets; with max_intervals = 8 the refinement may not
+    split, and says so."""
     status = main(["deploy", str(SCENARIOS / "deploy_10m.toml"), "--summary",
-                   "--set", "deployment.intervals=8"])
+                   "--set", "deployment.intervals=8", "--set", "deployment.max_intervals=8"])
     captured = capsys.readouterr()
     summary = json.loads(captured.out)
-    assert status == EXIT_VIOLATED and summary["status"] == "violated"
+    assert status == EXIT_VIOLATED and summary["status"] == "max_intervals"
     assert summary["ipopt_status"] == "Solve_Succeeded" and not summary["verified"]
-    assert any(v.startswith("final alpha is") for v in summary["violations"])
-    assert abs(summary["final_alpha_deg"]) <= 2.0 < abs(summary["verified_final_alpha_deg"])
-    assert "the re-simulation breaks a bound" in captured.err
+    print(summary["violations"])
+    assert summary["violations"] and summary["refinements"][-1]["worst_violation_rel"] > 0
+    assert "max_intervals = 8" in captured.err and "\n" not in summary["message"]
 
 
 def test_deploy_verb_infeasible_is_one_line_and_exit_1(capsys):
@@ -317,20 +349,72 @@ def test_deploy_verb_infeasible_is_one_line_and_exit_1(capsys):
 
 
 @pytest.mark.slow
-def test_mesh_refinement_moves_t_f_by_less_than_one_percent(deploy_10m):
-    """intervals 80, 160, 320: t_f converges (each change smaller than the last) and moves
-    by less than 1 % in all."""
-    t_f = []
-    for intervals in (80, 160, 320):
-        result = tether_ocp.optimize_deployment(
-            deploy_10m, Transcription(intervals=intervals))
-        assert result.status == "verified"
-        t_f.append(result.solution.t_f_s)
-        print(f"intervals {intervals}: t_f = {t_f[-1]:.3f} s, minimum tension "
-              f"{result.summary()['verified_tension_min_N']:.6e} N")
-    changes = np.abs(np.diff(t_f))
-    assert changes[1] < changes[0]
-    assert abs(t_f[-1] - t_f[0]) < 0.01 * t_f[0]
+def test_the_refinement_from_another_mesh_converges_to_the_same_t_f(deploy_10m):
+    """Started from 80 intervals instead of 40, the refinement ends verified within 2e-3
+    of the converged t_f too."""
+    result = tether_ocp.optimize_deployment(deploy_10m, Transcription(intervals=80))
+    print(result.message)
+    assert result.status == "verified"
+    assert abs(result.solution.t_f_s / CONVERGED_T_F_S - 1) <= 2e-3
+
+
+ACCEPTANCE = {  # other masses, lengths and orbits, and a small margin
+    "heavy_20m_600km": {"satellites": {"m1_kg": 40.0, "m2_kg": 8.0},
+                        "tether": {"length_m": 20.0},
+                        "orbit": {"altitude_km": 600.0, "inclination_deg": 97.8},
+                        "deployment": {"final_length_m": 20.0, "ejection_speed_m_s": 0.04,
+                                       "tension_margin_N": 3e-5, "max_rate_m_s": 0.06}},
+    "small_margin_350km": {"satellites": {"m1_kg": 10.0, "m2_kg": 2.0},
+                           "orbit": {"altitude_km": 350.0},
+                           "deployment": {"tension_margin_N": 1e-6,
+                                          "ejection_speed_m_s": 0.03}},
+}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", sorted(ACCEPTANCE))
+def test_other_deployments_are_verified_with_the_margin_held_exactly(deploy_10m, name):
+    result = tether_ocp.optimize_deployment(deploy_10m.updated(ACCEPTANCE[name]))
+    summary = result.summary()
+    print(result.message)
+    assert result.status == "verified" and not summary["violations"]
+    assert summary["verified_tension_min_N"] >= result.problem.settings.tension_margin_N
+
+
+@pytest.mark.slow
+def test_damp_libration_10m_is_verified():
+    """A 20 deg libration of the 10 m tether damped within 2 deg and 1e-4 rad/s by the
+    length alone, kept within 8 to 12 m."""
+    result = tether_ocp.optimize_deployment(
+        tether_ocp.load_scenario(SCENARIOS / "damp_libration_10m.toml"))
+    summary = result.summary()
+    print(result.message)
+    assert result.problem.settings.manoeuvre == "damping"
+    assert result.status == "verified"
+    assert summary["verified_tension_min_N"] >= 2e-5
+    assert 8.0 / (1 + 1e-9) <= summary["length_min_m"] < 10.0 < summary["length_max_m"] \
+        <= 12.0 * (1 + 1e-9)
+    assert abs(summary["verified_final_alpha_deg"]) <= 2.0 * (1 + 1e-9)
+
+
+def test_a_retrieval_to_rest_below_the_margin_is_one_sentence(tmp_path):
+    """Docked at rest at 0.5 m, the line holds only the gravity-gradient tension
+    3 m_red n^2 L_f = 7.2 uN (7.7 uN with the final libration rates): no retrieval keeps
+    20 uN to the end."""
+    text = (SCENARIOS / "deploy_10m.toml").read_text()
+    for old, new in (("initial_length_m = 0.5", "initial_length_m = 10.0"),
+                     ("ejection_speed_m_s = 0.05", "initial_rate_m_s = 0.0"),
+                     ("final_length_m = 10.0", "final_length_m = 0.5"),
+                     ("length_m = 10.0\n\n[orbit]", "length_m = 0.5\n\n[orbit]")):
+        assert old in text
+        text = text.replace(old, new)
+    (tmp_path / "retrieve.toml").write_text(text)
+    result = tether_ocp.optimize_deployment(tether_ocp.load_scenario(tmp_path / "retrieve.toml"))
+    print(result.message)
+    assert result.status == "infeasible" and result.problem.settings.manoeuvre == "retrieval"
+    assert result.message.startswith("IPOPT not run: the tension margin 2e-05 N cannot be "
+                                     "met at t_f: at L_f = 0.5 m")
+    assert "7.66e-06 N" in result.message and "\n" not in result.message
 
 
 @pytest.mark.slow

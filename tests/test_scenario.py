@@ -79,7 +79,8 @@ def test_all_shipped_scenarios_are_present():
     names = {p.stem for p in SHIPPED}
     assert names >= PAPER_CASES_3_ORBITS | {
         "slack_retrograde_alphadot", "fig10_state_correction", "fig07_perturbed_baseline",
-        "fig08_perturbed_fig5", "fig09_perturbed_900km", "deploy_10m", "deploy_10m_perturbed"}
+        "fig08_perturbed_fig5", "fig09_perturbed_900km", "deploy_10m", "deploy_10m_perturbed",
+        "damp_libration_10m"}
 
 
 @pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.stem)
@@ -88,7 +89,7 @@ def test_shipped_scenario_loads(path):
     assert isinstance(sc, Scenario)
     assert sc.name == path.stem
     assert ("AIAA 2004-5311 Fig." in sc.description
-            or path.stem.startswith(("slack", "deploy")))
+            or path.stem.startswith(("slack", "deploy", "damp")))
     assert (sc.satellites.m1_kg, sc.satellites.m2_kg, sc.tether.length_m) == (15.0, 5.0, 10.0)
     assert sc.orbit.eccentricity == 0.0
     assert sc.orbit.inclination_rad == pytest.approx(math.radians(51.0))
