@@ -7,10 +7,12 @@ writes ``deployment.json`` and prints:
   ``--runs``), the rest of the design (the NLP's symbolic graph, ``nlpsol`` with its SX
   expansion and derivatives, the guess) and the re-simulation of the optimum (IDAS through
   ``simulate``, compiled unless TETHER_OCP_COMPILE=0); the target is <= 60 s for the solve;
-- the baseline measured in the same run: the same NLP solved without the SX expansion
-  (CasADi's MX virtual machine), one run; the ratio says what the expansion buys;
-- with ``--refinement``: t_f, iterations, solve time and the re-simulated minimum tension at
-  80, 160 and 320 intervals (the mesh refinement study of the README).
+- the baseline measured in the same run: the same first NLP with the derivatives CasADi
+  derives from the whole expanded graph instead of those assembled from one interval's
+  (``SolverOptions(assembled_derivatives=False)``), one run; the ratios say what the
+  assembly buys in set-up and in solve time;
+- with ``--refinement``: the refined design from a starting mesh of 80 intervals as well
+  as the scenario's 40: each solve's mesh, t_f, miss and IPOPT time, the wall time.
 """
 
 from __future__ import annotations
@@ -52,7 +54,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=3)
     parser.add_argument("--refinement", action="store_true",
-                        help="also solve and verify at 160 and 320 intervals")
+                        help="also refine from 80 intervals")
     parser.add_argument("--out", type=Path, default=HERE / "results")
     args = parser.parse_args(argv)
     scenario = tether_ocp.load_scenario(SCENARIO)
@@ -71,31 +73,30 @@ def main(argv=None) -> int:
     began = time.perf_counter()
     verified = tether_ocp.optimize_deployment(scenario)
     results["design_and_verification_s"] = time.perf_counter() - began
-    results["verification"] = {key: verified.summary()[key] for key in (
-        "status", "verified_tension_min_N", "verified_final_alpha_deg",
-        "verified_final_alpha_dot_rad_s", "tension_difference_rel", "length_max_m")}
-    print(f"with the re-simulation: {results['design_and_verification_s']:.2f} s, "
+    summary = verified.summary()
+    results["verification"] = {key: summary[key] for key in (
+        "status", "t_f_s", "verified_tension_min_N", "verified_final_alpha_deg",
+        "verified_final_alpha_dot_rad_s", "tension_difference_rel", "length_max_m",
+        "initial_intervals", "intervals", "refinements")}
+    print(f"refined and re-simulated: {results['design_and_verification_s']:.2f} s, "
           f"{verified.message}", flush=True)
-    baseline = _design(scenario, SolverOptions(expand=False))
-    results["baseline_mx_without_expansion"] = baseline
-    results["ratio_mx_to_sx_solve"] = baseline["solve_s"] / solve
-    print(f"baseline, the NLP as MX without SX expansion: {baseline['iterations']} iterations, "
-          f"IPOPT {baseline['solve_s']:.2f} s ({results['ratio_mx_to_sx_solve']:.1f}x)",
-          flush=True)
+    baseline = _design(scenario, SolverOptions(assembled_derivatives=False))
+    results["baseline_casadi_derivatives"] = baseline
+    results["ratio_setup"] = baseline["setup_s"] / results["design"]["setup_s_median"]
+    results["ratio_solve"] = baseline["solve_s"] / solve
+    print(f"baseline, CasADi's derivatives of the expanded NLP: {baseline['iterations']} "
+          f"iterations, set-up {baseline['setup_s']:.2f} s ({results['ratio_setup']:.1f}x), "
+          f"IPOPT {baseline['solve_s']:.2f} s ({results['ratio_solve']:.2f}x)", flush=True)
     if args.refinement:
-        results["refinement"] = []
-        for intervals in (80, 160, 320):
-            began = time.perf_counter()
-            result = tether_ocp.optimize_deployment(scenario, Transcription(intervals=intervals))
-            summary = result.summary()
-            row = {"intervals": intervals, "status": result.status, "t_f_s": summary["t_f_s"],
-                   "iterations": summary["iterations"], "solve_s": summary["solve_s"],
-                   "wall_s": time.perf_counter() - began,
-                   "verified_tension_min_N": summary["verified_tension_min_N"]}
-            results["refinement"].append(row)
-            print(f"intervals {intervals}: t_f = {row['t_f_s']:.3f} s, {row['iterations']} "
-                  f"iterations, IPOPT {row['solve_s']:.1f} s, re-simulated minimum tension "
-                  f"{row['verified_tension_min_N']:.6e} N, {row['status']}", flush=True)
+        began = time.perf_counter()
+        result = tether_ocp.optimize_deployment(scenario, Transcription(intervals=80))
+        summary = result.summary()
+        results["refinement_from_80"] = {"wall_s": time.perf_counter() - began,
+                                         **{key: summary[key] for key in (
+                                             "status", "t_f_s", "verified_tension_min_N",
+                                             "intervals", "refinements")}}
+        print(f"from 80 intervals: {results['refinement_from_80']['wall_s']:.1f} s, "
+              f"{result.message}", flush=True)
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "deployment.json").write_text(json.dumps(results, indent=1))
     print(f"wrote {args.out / 'deployment.json'}")

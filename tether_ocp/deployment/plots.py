@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import textwrap
 from collections.abc import Sequence
 from os import PathLike
 
@@ -50,7 +51,8 @@ def deployment_figure(result: DeploymentResult, baselines: Sequence[BaselineResu
     axes[2].legend(fontsize=8)
     axes[3].legend(fontsize=8)
     axes[-1].set_xlabel("time (h)")
-    fig.suptitle(f"{result.problem.scenario.name}: {result.message}", fontsize=8)
+    fig.suptitle(textwrap.fill(f"{result.problem.scenario.name}: {result.message}", 150),
+                 fontsize=8)
     fig.tight_layout()
     return fig
 
