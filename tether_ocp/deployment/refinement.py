@@ -7,18 +7,19 @@ and judged interval by interval (as Dymos and GPOPS-II refine):
 * the collocation's own error: the residual of the dynamics between the collocation points,
   abs(dx/dt - f(t, x, L)) of the interval's state polynomial, times the interval's length,
   in units of :attr:`DeploymentProblem.state_scale` (it vanishes at the points). An
-  interval above :data:`RESIDUAL_TOLERANCE` is split into 2 to :data:`MAX_PIECES` parts,
-  as many as the residual's order h^(degree+1) says would bring it under the tolerance;
+  interval above the residual tolerance (first :data:`RESIDUAL_TOLERANCE`) is split into 2
+  to :data:`MAX_PIECES` parts, as many as a residual of order h^SWITCH_ORDER says would
+  bring it under the tolerance;
 * the path bounds between the points: an interval where the re-simulated tension falls
   below the margin, or rises above the ceiling, by more than :data:`PATH_TOLERANCE` of the
-  bound is split in two (the spool bounds hold everywhere by construction:
-  :mod:`tether_ocp.deployment.transcription`).
+  bound is split into :data:`MAX_PIECES` (the spool bounds hold everywhere by
+  construction: :mod:`tether_ocp.deployment.transcription`).
 
-When no interval needs splitting but the re-simulation still misses a bound by a little
-(the continuous tension dips below the margin between points by what the polynomials
-cannot see, the final libration differs by the collocation error), that bound is imposed
-further inside by twice the miss (:class:`~tether_ocp.deployment.transcription.Tightening`)
-and the mesh solved again. The refinement ends when the re-simulation meets every bound
+Whenever the re-simulation misses a bound, that bound is also imposed further inside
+(:class:`~tether_ocp.deployment.transcription.Tightening`): the tension floor of an interval
+whose lowest re-simulated tension is below the margin by TIGHTENING_FACTOR times its dip
+(carried onto the interval's parts when it is split), any other bound by that factor times
+the miss; the mesh is then solved again. The refinement ends when the re-simulation meets every bound
 (the tension at or above the margin exactly) and t_f changed by at most
 :data:`SETTLED_REL` between the last two solves; when t_f has not settled although no
 interval needs splitting, the residual tolerance is divided by ten. Each solve starts from

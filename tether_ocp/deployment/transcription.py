@@ -19,8 +19,9 @@ of a min-time problem. Every mesh point is offset + share t_f, so the refinement
 (:mod:`tether_ocp.deployment.refinement`) splits intervals of either part.
 
 Constraints: collocation defects; the tension >= the floor (the margin, or above it by the
-refinement's back-off) and <= the ceiling at every collocation point and at t = 0; the
-boundary conditions; the final libration bounds (:func:`tether_ocp.libration.libration_state`
+refinement's lift) and <= the ceiling at t = 0, at every collocation point and at
+CHECKS_PER_GAP points between each pair of them (:meth:`CollocationNLP._tension_between_points`);
+the boundary conditions; the final libration bounds (:func:`tether_ocp.libration.libration_state`
 through the dynamics). The spool bounds hold everywhere, not only at points: each piece of
 L, L', L'' and the jerk is a polynomial, which lies within bounds wherever its Bernstein
 coefficients do (they are linear in the knots), so min <= L <= max, abs(L') <= the rate
@@ -28,6 +29,10 @@ limit, abs(L'') <= the acceleration limit and abs(L''') <= the jerk limit are im
 those. Every variable and constraint is scaled to O(1): lengths by the longest allowed,
 rates by the rate limit, L'' by the acceleration limit, the jerk by its limit, the states
 by :attr:`DeploymentProblem.state_scale`, the tension by the margin, t_f by its guess.
+
+Every interval's constraints and objective term are one SX Function of its own variables,
+mapped over the mesh; IPOPT's derivatives are assembled from that one interval's
+(:mod:`tether_ocp.deployment.assembly`).
 
 A min-time objective t_f/t_ref gets a small regularisation, ``jerk_regularization`` (1e-3)
 times the time average of (L'''/max jerk)^2: the jerk is singular wherever no constraint is
