@@ -126,8 +126,7 @@ def rupp_law(problem: DeploymentProblem) -> KnotProfile:
     s = problem.settings
     gains = RuppGains.critically_damped(problem)
     dynamics, n = problem.dynamics, problem.dynamics.mean_motion_rad_s
-    m1, m2 = problem.scenario.satellites.m1_kg, problem.scenario.satellites.m2_kg
-    reduced_mass, commanded = m1 * m2 / (m1 + m2), s.final_length_m
+    reduced_mass, commanded = problem.scenario.satellites.reduced_mass_kg, s.final_length_m
     horizon = problem.horizon_s
     count = max(2, math.ceil(horizon / LAW_KNOT_STEP_S))
     times = np.linspace(0.0, horizon, count + 1)

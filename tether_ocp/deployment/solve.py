@@ -385,8 +385,7 @@ def statement_conflict(problem: DeploymentProblem) -> str | None:
                 f"hardest braking the spool allows (L'' = -{s.max_accel_m_s2:g} m/s^2) gives "
                 f"{braking:.3g} N")
     n, w = problem.dynamics.mean_motion_rad_s, s.final_rate_max_rad_s
-    sat = problem.scenario.satellites
-    final = (sat.m1_kg * sat.m2_kg / (sat.m1_kg + sat.m2_kg) * s.final_length_m
+    final = (problem.scenario.satellites.reduced_mass_kg * s.final_length_m
              * ((n + w)**2 + w**2 + 2 * n**2))
     if final < s.tension_margin_N:
         return (f"the tension margin {s.tension_margin_N:g} N cannot be met at t_f: at "

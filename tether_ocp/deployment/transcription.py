@@ -292,6 +292,8 @@ class CollocationNLP:
         self._profile_scale = np.array([s.max_length_m, s.max_rate_m_s, s.max_accel_m_s2])
         self._npoints = 1 + n * deg
         self._sizes = (1, 12 * self._npoints, 3 * (n + 1))
+        self._ceiling = (np.inf if s.max_tension_N is None else  # scaled by the margin
+                         s.max_tension_N * (1 - tightening.ceiling) / s.tension_margin_N)
         interval, interval_rows = self._interval_block()
         boundary = self._boundary_block()
         linear = np.zeros(sum(self._sizes))
@@ -322,8 +324,7 @@ class CollocationNLP:
         collocation = ca.DM(lagrange(self.points, self._tau, derivative=True).T)
         rows = [(ca.vec(ca.mtimes(states, collocation) - h * xdot / ca.DM(self._state_scale)),
                  [("dynamics", 0.0, 0.0, tau) for tau in np.repeat(self._tau, 12)])]
-        ceiling = (np.inf if s.max_tension_N is None else
-                   s.max_tension_N * (1 - self.tightening.ceiling) / s.tension_margin_N)
+        ceiling = self._ceiling
         rows.append((ca.vec(tension) / s.tension_margin_N,
                      [("tension", 1.0, ceiling, tau) for tau in self._tau]))
         checks, between = self._tension_between_points(start, h, x_si, knots, q, times, tension)
@@ -372,17 +373,15 @@ class CollocationNLP:
         """lbg, ubg and each row's group and place (offset, share), in the assembled order:
         every interval's rows, then the boundary's; the tension floor lifted by the
         tightening in each interval."""
-        s, n = self.problem.settings, self.mesh.intervals
+        n = self.mesh.intervals
         lift = self.tightening.floor_lift(n)
         groups, low, high, tau = zip(*interval_rows)
         low = np.asarray(low)[None, :] + np.where(np.array(groups) == "tension", 1.0, 0.0)[
             None, :] * lift[:, None]
         where = [self.mesh.inside(i, tau) for i in range(n)]
-        ceiling = (np.inf if s.max_tension_N is None else
-                   s.max_tension_N * (1 - self.tightening.ceiling) / s.tension_margin_N)
         inside = 1 - np.asarray(self.tightening.final)
         self.lbg = np.concatenate([low.ravel(), [1 + lift[0]], -inside])
-        self.ubg = np.concatenate([np.tile(high, n), [ceiling], inside])
+        self.ubg = np.concatenate([np.tile(high, n), [self._ceiling], inside])
         self.groups = [*groups * n, "tension", *(f"final {name}" for name in FINAL_LIBRATION)]
         self._row_offset = np.concatenate([*(w[0] for w in where), [0.0], np.zeros(4)])
         self._row_share = np.concatenate([*(w[1] for w in where), [0.0], np.ones(4)])

@@ -90,6 +90,11 @@ class Satellites:
     cr1: float = DEFAULT_CR
     cr2: float = DEFAULT_CR
 
+    @property
+    def reduced_mass_kg(self) -> float:
+        """m1 m2 / (m1 + m2), kg: the mass the tension's relative motion sees."""
+        return self.m1_kg * self.m2_kg / (self.m1_kg + self.m2_kg)
+
 
 @dataclass(frozen=True)
 class Tether:
