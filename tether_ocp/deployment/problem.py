@@ -87,6 +87,18 @@ class DeploymentProblem:
         return self.dynamics.propagate(self.initial_state, times_s, acceleration,
                                        s.initial_length_m, s.initial_rate_m_s, scale)
 
+    @cached_property
+    def effort_scale_m_s2(self) -> float:
+        """The unit of the min-effort objective, m/s^2: the rms L'' of the cubic from
+        (L0, L'(0)) to (L_f, L'(t_f)) over the horizon, the least effort with neither
+        dynamics nor bounds, so the objective is O(1) at the optimum and IPOPT's tolerance
+        acts on it; the acceleration limit when that cubic is still (damping at rest)."""
+        s, t_f = self.settings, self.horizon_s
+        d, v0, v1 = s.final_length_m - s.initial_length_m, s.initial_rate_m_s, s.final_rate_m_s
+        mean_square = 4 / t_f**4 * (3 * d**2 - 3 * d * t_f * (v0 + v1)
+                                    + t_f**2 * (v0**2 + v0 * v1 + v1**2))
+        return float(np.sqrt(mean_square)) if mean_square > 0 else s.max_accel_m_s2
+
     @property
     def final_libration_bounds(self) -> np.ndarray:
         """Bounds on abs(alpha), abs(beta) (rad) and abs(alpha'), abs(beta') (rad/s) at t_f."""

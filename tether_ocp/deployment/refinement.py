@@ -23,7 +23,8 @@ the miss; the mesh is then solved again. The refinement ends when the re-simulat
 (the tension at or above the margin exactly) and t_f changed by at most
 :data:`SETTLED_REL` between the last two solves; when t_f has not settled although no
 interval needs splitting, the residual tolerance is divided by ten. Each solve starts from
-the last optimum, laid on the new mesh (:meth:`CollocationNLP.guess_from`).
+the last optimum, laid on the new mesh (:meth:`CollocationNLP.guess_from`). A min-effort
+manoeuvre, whose t_f is fixed, has settled when its objective (the effort) has.
 """
 
 from __future__ import annotations
@@ -76,6 +77,8 @@ class Refinement:
     ipopt_status, iterations, solve_s : IPOPT's return status, iterations and wall time (s).
     residual_max : the largest residual of the dynamics between the points (state scales).
     tightening : how far inside the bounds this solve imposed them.
+    objective : IPOPT's objective at the optimum (min-effort: the mean of
+        (L''/:attr:`DeploymentProblem.effort_scale_m_s2`)^2).
     """
 
     intervals: int
@@ -86,6 +89,7 @@ class Refinement:
     solve_s: float
     residual_max: float
     tightening: Tightening
+    objective: float
 
     def summary(self) -> dict[str, Any]:
         """JSON-ready figures."""
@@ -93,7 +97,8 @@ class Refinement:
                 "worst_violation_rel": self.worst_violation_rel,
                 "ipopt_status": self.ipopt_status, "iterations": self.iterations,
                 "solve_s": self.solve_s, "residual_max": self.residual_max,
-                "tension_lift_max_rel": max(self.tightening.tension, default=0.0)}
+                "tension_lift_max_rel": max(self.tightening.tension, default=0.0),
+                "objective": self.objective}
 
 
 def residuals(nlp: CollocationNLP, solution: Solution) -> np.ndarray:
@@ -173,7 +178,9 @@ def split_tightening(tightening: Tightening, count: np.ndarray) -> Tightening:
     return replace(tightening, tension=tuple(np.repeat(lift, count)))
 
 
-def settled(history: list[Refinement]) -> bool:
-    """Whether t_f changed by at most SETTLED_REL between the last two solves."""
-    return len(history) >= 2 and math.isclose(history[-1].t_f_s, history[-2].t_f_s,
+def settled(history: list[Refinement], min_time: bool) -> bool:
+    """Whether t_f (min-time) or the objective (min-effort) changed by at most SETTLED_REL
+    between the last two solves."""
+    measure = (lambda r: r.t_f_s) if min_time else (lambda r: r.objective)
+    return len(history) >= 2 and math.isclose(measure(history[-1]), measure(history[-2]),
                                               rel_tol=SETTLED_REL)

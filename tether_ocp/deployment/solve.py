@@ -253,7 +253,7 @@ def optimize_deployment(scenario: Scenario, transcription: Transcription | None 
         return DeploymentResult("solved", f"t_f = {solution.t_f_s:.1f} s (not re-simulated)",
                                 problem, transcription, solver, attempts, solution,
                                 solution.knots(), None, history, stats)
-    return _refine(problem, transcription, solver, attempts, nlp, solution, stats, say)
+    return _refine(problem, transcription, solver, attempts, nlp, answer, stats, say)
 
 
 def _solve(nlp: CollocationNLP, point: np.ndarray, solver: SolverOptions, name: str,
@@ -271,10 +271,11 @@ def _solve(nlp: CollocationNLP, point: np.ndarray, solver: SolverOptions, name: 
     return answer, stats
 
 
-def _refine(problem, transcription, solver, attempts, nlp, solution, stats,
+def _refine(problem, transcription, solver, attempts, nlp, answer, stats,
             say) -> DeploymentResult:
     """The refinement loop of :mod:`tether_ocp.deployment.refinement`, from a first optimum."""
     s = problem.settings
+    solution = nlp.unpack(answer["x"])
     refinements: list[refinement.Refinement] = []
     tolerance = refinement.RESIDUAL_TOLERANCE
     status = None
@@ -290,7 +291,7 @@ def _refine(problem, transcription, solver, attempts, nlp, solution, stats,
         refinements.append(refinement.Refinement(
             nlp.mesh.intervals, solution.t_f_s, verification.worst_excess_rel,
             last.ipopt_status, last.iterations, last.solve_s, float(residual.max()),
-            nlp.tightening))
+            nlp.tightening, float(answer["f"])))
         say(f"  t_f = {solution.t_f_s:.3f} s, worst miss {verification.worst_excess_rel:.2e} "
             f"of its bound, largest residual {residual.max():.2e}")
         if not last.success:
@@ -300,7 +301,7 @@ def _refine(problem, transcription, solver, attempts, nlp, solution, stats,
         tightening = (nlp.tightening if verification.verified
                       else refinement.tightened(nlp, lowest, verification))
         if not (count > 1).any() and verification.verified:
-            if refinement.settled(refinements):
+            if refinement.settled(refinements, problem.min_time):
                 break
             while not (count > 1).any() and tolerance > refinement.RESIDUAL_FLOOR:
                 tolerance /= 10  # every interval within the tolerance, but t_f still moving
@@ -360,7 +361,8 @@ def _verdict(problem, solution, verification, status, refinements) -> tuple[str,
     if status == "failed":
         return "failed", (f"{found}: IPOPT {refinements[-1].ipopt_status} on the refined mesh")
     if status == "unsettled":
-        return "unsettled", (f"{found}: t_f did not settle to {refinement.SETTLED_REL:g} "
+        measure = "t_f" if problem.min_time else "the effort"
+        return "unsettled", (f"{found}: {measure} did not settle to {refinement.SETTLED_REL:g} "
                              "within the refinement's limits")
     minimum = verification.run.trajectory.tension_minimum
     if verification.verified:
@@ -406,10 +408,18 @@ def statement_conflict(problem: DeploymentProblem) -> str | None:
 def _unsolved(problem, transcription, solver, attempts, nlp, answer, solution,
               stats) -> DeploymentResult:
     s = problem.settings
-    group, violation, at = nlp.worst_violation(np.asarray(answer["g"]), solution.t_f_s)
+    g = np.asarray(answer["g"])
+    group, violation, at, above = nlp.worst_violation(g, solution.t_f_s)
     status = "infeasible" if attempts[-1].ipopt_status in (
         "Infeasible_Problem_Detected", "Restoration_Failed") or violation > 1e-6 else "failed"
-    if group == "tension":
+    bound = nlp.worst_violation(g, solution.t_f_s, bounds_only=True)
+    if bound[1] > 1e-6:  # any profile has a trajectory: a broken bound is what binds
+        group, violation, at, above = bound
+    if group == "tension" and above:
+        sentence = (f"the tension ceiling max_tension_N = {s.max_tension_N:g} N could not be "
+                    f"kept (the tension reaches {s.max_tension_N + s.tension_margin_N * violation:.3g} "
+                    f"N at t = {at:.1f} s)")
+    elif group == "tension":
         sentence = (f"the tension margin {s.tension_margin_N:g} N could not be met (the "
                     f"tension stays at {s.tension_margin_N * (1 - violation):.3g} N at "
                     f"t = {at:.1f} s)")
@@ -425,6 +435,8 @@ def _unsolved(problem, transcription, solver, attempts, nlp, answer, solution,
     else:
         sentence = (f"the equations of motion could not be met (violated by {violation:.3g} "
                     f"at t = {at:.1f} s)")
+    if group != "tension" and nlp.at_ceiling(g):
+        sentence += f", with the tension at its ceiling {s.max_tension_N:g} N"
     if status == "failed":
         sentence = f"no start converged; at the last iterate {sentence.replace('could not be', 'is not')}"
     message = f"IPOPT {attempts[-1].ipopt_status} from {len(attempts)} starts: {sentence}"

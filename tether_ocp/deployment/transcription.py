@@ -36,7 +36,8 @@ mapped over the mesh; IPOPT's derivatives are assembled from that one interval's
 
 A min-time objective t_f/t_ref gets a small regularisation, ``jerk_regularization`` (1e-3)
 times the time average of (L'''/max jerk)^2: the jerk is singular wherever no constraint is
-active, and the finer the mesh the more such directions IPOPT must settle.
+active, and the finer the mesh the more such directions IPOPT must settle. A min-effort
+objective is the time average of (L''/:attr:`DeploymentProblem.effort_scale_m_s2`)^2.
 """
 
 from __future__ import annotations
@@ -334,8 +335,8 @@ class CollocationNLP:
         if problem.min_time:
             jerk = [c / s.max_jerk_m_s3 for c in self._piece_derivatives(knots, h, 3)]
             objective = self.transcription.jerk_regularization * _integral_of_square(jerk) * h / t_f
-        else:  # the mean of (L''/max accel)^2
-            accel = [c / s.max_accel_m_s2 for c in self._piece_derivatives(knots, h, 2)]
+        else:  # the mean of (L''/its scale)^2
+            accel = [c / problem.effort_scale_m_s2 for c in self._piece_derivatives(knots, h, 2)]
             objective = _integral_of_square(accel) * h / t_f
         n, m = self.mesh.intervals, self.mesh
         columns = np.arange(deg + 1)[None, :] + deg * np.arange(n)[:, None]  # (n, deg + 1)
@@ -559,11 +560,23 @@ class CollocationNLP:
         return Guess(name, solution.t_f_s, values["states"].T,
                      values["profile"][self.mesh_indices].T)
 
-    def worst_violation(self, g: np.ndarray, t_f_s: float) -> tuple[str, float, float]:
-        """(group, violation, time s) of the constraint row farthest outside its bounds
-        (in the scaled units, where 1 is the size of the bound)."""
+    def worst_violation(self, g: np.ndarray, t_f_s: float,
+                        bounds_only: bool = False) -> tuple[str, float, float, bool]:
+        """(group, violation, time s, above) of the constraint row farthest outside its
+        bounds (in the scaled units, where 1 is the size of the bound), ``above`` when it
+        is over its upper bound; among the bounds alone (every group but the dynamics)
+        if ``bounds_only``."""
         g = np.asarray(g, dtype=float).ravel()
         violation = np.maximum(self.lbg - g, g - self.ubg)
+        if bounds_only:
+            violation = np.where(np.array(self.groups) == "dynamics", -np.inf, violation)
         k = int(np.argmax(violation))
         return (self.groups[k], float(violation[k]),
-                float(self._row_offset[k] + self._row_share[k] * t_f_s))
+                float(self._row_offset[k] + self._row_share[k] * t_f_s), bool(g[k] > self.ubg[k]))
+
+    def at_ceiling(self, g: np.ndarray) -> bool:
+        """Whether a tension row is at (or above) the tension ceiling."""
+        g = np.asarray(g, dtype=float).ravel()
+        tension = np.array(self.groups) == "tension"
+        return bool(np.isfinite(self._ceiling)
+                    and (g[tension] >= self.ubg[tension] * (1 - 1e-6)).any())
