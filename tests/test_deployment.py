@@ -397,6 +397,87 @@ def test_damp_libration_10m_is_verified():
     assert abs(summary["verified_final_alpha_deg"]) <= 2.0 * (1 + 1e-9)
 
 
+@pytest.mark.slow
+def test_retrieve_10m_is_verified_where_the_baselines_spin_up():
+    """10 m to 0.5 m over two orbits, from and to rest, with 5 uN kept throughout and the
+    final libration within its bounds; reeling in at the rate limit, or by Rupp's law in
+    reverse, the line never comes back within those bounds."""
+    result = tether_ocp.optimize_deployment(
+        tether_ocp.load_scenario(SCENARIOS / "retrieve_10m.toml"))
+    summary = result.summary()
+    print(result.message)
+    assert result.problem.settings.manoeuvre == "retrieval"
+    assert result.status == "verified" and not summary["violations"]
+    assert summary["verified_tension_min_N"] >= 5e-6
+    assert summary["length_min_m"] == pytest.approx(0.5, rel=1e-9)
+    assert summary["length_max_m"] <= 10.0 * (1 + 1e-9)
+    assert abs(summary["verified_final_alpha_deg"]) <= 2.0 * (1 + 1e-9)
+    assert abs(summary["verified_final_alpha_dot_rad_s"]) <= 1e-4 * (1 + 1e-9)
+    # the free cubic between the end conditions has the least effort of any profile
+    assert 1.0 <= summary["refinements"][-1]["objective"] < 1.1
+    baselines = evaluate_baselines(result.problem)
+    assert [b.name for b in baselines] == ["constant rate", "Rupp tension law in reverse"]
+    assert all("never meets the final libration bounds" in b.message for b in baselines)
+
+
+def test_the_retrieval_start_reels_in_at_a_rate_proportional_to_the_length():
+    """log L is the smoothstep from log L0 to log L_f: L'/L = log(L_f/L0) 30 s^2 (1 - s)^2 / t_f
+    with s = t / t_f, from and to rest."""
+    from tether_ocp.deployment.guess import logarithmic_smoothstep
+    problem = DeploymentProblem.from_scenario(
+        tether_ocp.load_scenario(SCENARIOS / "retrieve_10m.toml"))
+    t_f = problem.horizon_s
+    t, length, rate, accel = logarithmic_smoothstep(problem, t_f).knots.T
+    s = t / t_f
+    assert (t[0], t[-1], length[0], length[-1]) == pytest.approx((0.0, t_f, 10.0, 0.5), rel=1e-12)
+    np.testing.assert_allclose(rate / length, math.log(0.05) * 30 * s**2 * (1 - s)**2 / t_f,
+                               rtol=1e-12, atol=1e-15)  # of a peak 5e-4 1/s
+    np.testing.assert_allclose(accel, np.gradient(rate, t, edge_order=2), atol=2e-9)
+    assert abs(rate[0]) <= 1e-15 and abs(rate[-1]) <= 1e-15 and np.all(np.diff(length) < 0)
+
+
+@pytest.mark.parametrize("rates", [(0.0, 0.0), (-2e-3, 0.0), (-1e-3, -5e-4)])
+def test_the_effort_unit_is_the_rms_acceleration_of_the_free_cubic(rates):
+    """The cubic from (L0, L'(0)) to (L_f, L'(t_f)), solved for and its L''^2 integrated."""
+    problem = DeploymentProblem.from_scenario(
+        tether_ocp.load_scenario(SCENARIOS / "retrieve_10m.toml").updated(
+            {"deployment": {"initial_rate_m_s": rates[0], "final_rate_m_s": rates[1]}}))
+    s, t_f = problem.settings, problem.horizon_s
+    cubic = np.polynomial.Polynomial(np.linalg.solve(
+        [[1, 0, 0, 0], [0, 1, 0, 0], [1, t_f, t_f**2, t_f**3], [0, 1, 2 * t_f, 3 * t_f**2]],
+        [s.initial_length_m, rates[0], s.final_length_m, rates[1]]))
+    square = (cubic.deriv(2) ** 2).integ()
+    mean_square = (square(t_f) - square(0.0)) / t_f
+    assert problem.effort_scale_m_s2 == pytest.approx(math.sqrt(mean_square), rel=1e-8)
+
+
+RETRIEVE_10M_INFEASIBLE = {
+    "a horizon too short for the rate limit": (
+        {"deployment": {"intervals": 8}, "propagation": {"duration_s": 150.0}},
+        "the spool limits could not take the tether from 10 m at 0 m/s to 0.5 m at 0 m/s "
+        "within t_f = 150.0 s (", ""),
+    # on the vertical at rest the 10 m line holds 3 m_red n^2 L0 = 144 uN: below 100 uN
+    # only by paying out, beyond the 10 m the length is kept within
+    "a ceiling below the starting tension": (
+        {"deployment": {"intervals": 8, "max_tension_N": 1e-4}},
+        "the spool limits could not take the tether from 10 m at 0 m/s to 0.5 m at 0 m/s "
+        "within t_f = 11107.2 s (length limit violated by ",
+        ", with the tension at its ceiling 0.0001 N"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(RETRIEVE_10M_INFEASIBLE))
+def test_an_infeasible_retrieval_is_detected_by_ipopt_and_named(name):
+    changes, start, end = RETRIEVE_10M_INFEASIBLE[name]
+    result = tether_ocp.optimize_deployment(
+        tether_ocp.load_scenario(SCENARIOS / "retrieve_10m.toml").updated(changes))
+    print(result.message)
+    assert result.status == "infeasible" and result.profile is None
+    assert [a.ipopt_status for a in result.attempts] == ["Infeasible_Problem_Detected"] * 2
+    assert result.message.startswith("IPOPT Infeasible_Problem_Detected from 2 starts: " + start)
+    assert result.message.endswith(end) and "\n" not in result.message
+
+
 def test_a_retrieval_to_rest_below_the_margin_is_one_sentence(tmp_path):
     """Docked at rest at 0.5 m, the line holds only the gravity-gradient tension
     3 m_red n^2 L_f = 7.2 uN (7.7 uN with the final libration rates): no retrieval keeps

@@ -80,7 +80,7 @@ def test_all_shipped_scenarios_are_present():
     assert names >= PAPER_CASES_3_ORBITS | {
         "slack_retrograde_alphadot", "fig10_state_correction", "fig07_perturbed_baseline",
         "fig08_perturbed_fig5", "fig09_perturbed_900km", "deploy_10m", "deploy_10m_perturbed",
-        "damp_libration_10m"}
+        "retrieve_10m", "damp_libration_10m"}
 
 
 @pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.stem)

@@ -96,7 +96,7 @@ def _paper_figures(scenarios: Path) -> dict[str, Callable[[], Figure]]:
 
 
 def _manoeuvre_figure(scenarios: Path, name: str) -> Figure:
-    """The optimal length manoeuvre of a shipped scenario (deploy_10m,
+    """The optimal length manoeuvre of a shipped scenario (deploy_10m, retrieve_10m,
     damp_libration_10m), refined and re-simulated, against its baselines."""
     from tether_ocp.deployment.baselines import evaluate_baselines
     from tether_ocp.deployment.plots import deployment_figure
@@ -145,6 +145,7 @@ def gallery_figures(scenarios: str | Path, work_precision: str | Path | None = N
     figures = {
         **_paper_figures(scenarios),
         "deployment": lambda: _manoeuvre_figure(scenarios, "deploy_10m"),
+        "retrieve": lambda: _manoeuvre_figure(scenarios, "retrieve_10m"),
         "damp_libration": lambda: _manoeuvre_figure(scenarios, "damp_libration_10m"),
         "envelope_angles": lambda: _envelope_figure(scenarios, "angles"),
         "envelope_rates": lambda: _envelope_figure(scenarios, "rates"),

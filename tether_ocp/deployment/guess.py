@@ -6,8 +6,13 @@ from the ejection speed to rest at L_f, then hold) laid over one in-plane librat
 2 pi / (sqrt(3) n) (the optimum uses about half of one to turn the tether's lag into a
 swing and brake it), then over half of that. For min-effort, whose t_f is fixed: the same
 profile, then Rupp's tension-law deployment (:mod:`tether_ocp.deployment.baselines`).
-Without an ejection speed, and for a retrieval or damping, the profile is a smoothstep
-from (L0, L'(0)) to (L_f, L'(t_f)) over that period. The states of a guess
+Without an ejection speed, and for damping, the profile is a smoothstep from (L0, L'(0)) to
+(L_f, L'(t_f)) over that period. A retrieval starts from a smoothstep in log L over the
+horizon: it reels in at a rate proportional to the length, so the Coriolis term's push on
+the libration, -2 (L'/L)(alpha' + n), stays small and nearly steady and the line follows an
+equilibrium a few degrees off the vertical instead of spinning up (a smoothstep in L over
+one period ends at 0.5 m still reeling in and tumbles); then Rupp's law in reverse. The
+states of a guess
 are those its profile produces under the problem's dynamics, so only the final libration
 (and whatever bound the profile breaks) is infeasible at the start.
 """
@@ -20,9 +25,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tether_ocp.deployment.baselines import constant_deceleration, rupp_law
+from tether_ocp.deployment.baselines import LAW_KNOT_STEP_S, constant_deceleration, rupp_law
 from tether_ocp.deployment.problem import DeploymentProblem
-from tether_ocp.dynamics.knots import KnotProfile
+from tether_ocp.dynamics.knots import KnotProfile, quintic_coefficients
 from tether_ocp.deployment.transcription import CollocationNLP, Guess
 
 
@@ -45,13 +50,14 @@ def built_in_starts(problem: DeploymentProblem) -> list[Start]:
         braking, name = (lambda: KnotProfile([0.0, period], [s.initial_length_m, s.final_length_m],
                                              [s.initial_rate_m_s, s.final_rate_m_s],
                                              [0.0, 0.0])), "smoothstep"
-    if s.manoeuvre == "retrieval":  # Rupp's law keeps a retrieval taut; a smoothstep need not
+    if s.manoeuvre == "retrieval":
+        horizon = problem.horizon_s
         law = rupp_law(problem)
         settled = _settled_time(problem, law)
-        return [Start(f"Rupp's tension law in reverse, over {settled:.0f} s",
-                      lambda: law, settled),
-                Start(f"{name}, over {_libration_period(problem):.0f} s", braking,
-                      min(_libration_period(problem), problem.horizon_s))]
+        return [Start(f"smoothstep in log L, over {horizon:.0f} s",
+                      lambda: logarithmic_smoothstep(problem, horizon), horizon),
+                Start(f"Rupp's tension law in reverse, over {settled:.0f} s",
+                      lambda: law, settled)]
     if not problem.min_time:
         horizon = problem.horizon_s
         return [Start(f"{name}, over {horizon:.0f} s", braking, horizon),
@@ -60,6 +66,21 @@ def built_in_starts(problem: DeploymentProblem) -> list[Start]:
     first = min(_libration_period(problem), problem.horizon_s)
     return [Start(f"{name}, over {first:.0f} s", braking, first),
             Start(f"{name}, over {first / 2:.0f} s", braking, first / 2)]
+
+
+def logarithmic_smoothstep(problem: DeploymentProblem, t_f_s: float) -> KnotProfile:
+    """The profile whose log L is the quintic from (log L0, L'(0)/L0, 0) to
+    (log L_f, L'(t_f)/L_f, 0) over t_f (s), sampled into knots every LAW_KNOT_STEP_S."""
+    s = problem.settings
+    coefficients = quintic_coefficients(0.0, t_f_s, math.log(s.initial_length_m),
+                                        math.log(s.final_length_m),
+                                        s.initial_rate_m_s / s.initial_length_m,
+                                        s.final_rate_m_s / s.final_length_m, 0.0, 0.0)
+    times = np.linspace(0.0, t_f_s, int(math.ceil(t_f_s / LAW_KNOT_STEP_S)) + 1)
+    log_length = np.polynomial.Polynomial(coefficients, domain=[0.0, t_f_s], window=[0.0, 1.0])
+    growth, curvature = log_length.deriv(1)(times), log_length.deriv(2)(times)
+    length = np.exp(log_length(times))
+    return KnotProfile(times, length, length * growth, length * (curvature + growth**2))
 
 
 def _settled_time(problem: DeploymentProblem, profile: KnotProfile) -> float:
