@@ -89,8 +89,9 @@ def test_shipped_scenario_loads(path):
     assert isinstance(sc, Scenario)
     assert sc.name == path.stem
     assert ("AIAA 2004-5311 Fig." in sc.description
-            or path.stem.startswith(("slack", "deploy", "damp")))
-    assert (sc.satellites.m1_kg, sc.satellites.m2_kg, sc.tether.length_m) == (15.0, 5.0, 10.0)
+            or path.stem.startswith(("slack", "deploy", "damp", "retrieve")))
+    retrieved = 0.5 if path.stem.startswith("retrieve") else 10.0  # a retrieval's L_f
+    assert (sc.satellites.m1_kg, sc.satellites.m2_kg, sc.tether.length_m) == (15.0, 5.0, retrieved)
     assert sc.orbit.eccentricity == 0.0
     assert sc.orbit.inclination_rad == pytest.approx(math.radians(51.0))
     assert sc.orbit.epoch == datetime(2004, 8, 16)
