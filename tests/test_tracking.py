@@ -1,0 +1,116 @@
+"""TVLQR tracking of an optimal deployment: the sampled model's Jacobians, the Riccati
+cost-to-go against the flown closed loop, the nominal flight against IDAS, and an
+ejection error the open loop cannot absorb."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import tether_ocp
+from tether_ocp.deployment.tracking import TrackingWeights, design_law, fly
+from tether_ocp.deployment.transcription import Transcription
+from tether_ocp.deployment.verification import propagate_profile
+
+SCENARIOS = Path(__file__).parents[1] / "scenarios"
+CONTROL_STEP_S = 2.0
+
+
+@pytest.fixture(scope="module")
+def coarse():
+    """deploy_10m's optimum on 20 intervals (not refined) and its TVLQR law."""
+    result = tether_ocp.optimize_deployment(
+        tether_ocp.load_scenario(SCENARIOS / "deploy_10m.toml"), Transcription(intervals=20),
+        verify_optimum=False)
+    assert result.status == "solved"
+    law = design_law(result.problem, result.profile, result.solution.t_f_s, CONTROL_STEP_S)
+    return result, law
+
+
+def test_the_step_jacobians_are_the_finite_differences_of_the_step(coarse):
+    _, law = coarse
+    step = law.step
+    for k in (0, len(law.gains) // 2, len(law.gains) - 1):
+        z, t = law.reference[k], law.times_s[k]
+        h_step = law.times_s[k + 1] - t
+        _, phi, gamma = step.jacobians(z, 0.0, t, h_step)
+        for j in (2, 7, 12, 13, 14):  # a position, d, L, L', L''
+            h = 1e-6
+            plus = step.map(z + h * np.eye(15)[j], 0.0, t, h_step).full().ravel()
+            minus = step.map(z - h * np.eye(15)[j], 0.0, t, h_step).full().ravel()
+            np.testing.assert_allclose(phi.full()[:, j], (plus - minus) / (2 * h),
+                                       atol=2e-5)
+        h = 1e-6  # m/s^3, against the 2e-4 limit
+        difference = (step.map(z, h, t, h_step) - step.map(z, -h, t, h_step)).full().ravel()
+        np.testing.assert_allclose(gamma.full().ravel(), difference / (2 * h),
+                                   rtol=1e-5, atol=1e-6 * np.abs(gamma.full()).max())
+
+
+def test_the_flown_cost_is_the_riccati_cost_to_go(coarse):
+    """For a small start error dz0, the unsaturated closed loop's cost is dz0' P_0 dz0 to
+    first order in dz0: its relative error shrinks in proportion to the error's size."""
+    result, law = coarse
+    direction = np.zeros(15)
+    direction[9:12] = np.cross(law.reference[0][6:9], [0.0, 0.0, 1.0])  # an alpha' error
+    direction /= np.linalg.norm(direction)
+    errors = []
+    for size in (1e-4, 2e-4):
+        dz = size * direction
+        flown = fly(law, law.step, (law.reference[0] + dz) * law.step.scale, result.problem,
+                    saturate=False)
+        predicted = float(dz @ law.cost_to_go[0] @ dz)
+        errors.append(flown.cost / predicted - 1)
+    assert abs(errors[0]) < 1e-3
+    assert errors[1] == pytest.approx(2 * errors[0], rel=0.1)
+
+
+def test_without_errors_the_closed_loop_flies_the_optimum(coarse):
+    """No error, no correction: the sampled loop's CVODES steps against IDAS flying the
+    same knots."""
+    result, law = coarse
+    flown = fly(law, law.step, law.reference[0] * law.step.scale, result.problem)
+    jerk_limit = result.problem.settings.max_jerk_m_s3  # the start's scaling round-off
+    assert np.abs(flown.correction).max() <= 1e-12 * jerk_limit
+    idas = propagate_profile(result.problem, result.profile, result.solution.t_f_s,
+                             CONTROL_STEP_S).trajectory
+    common = np.searchsorted(flown.times_s, idas.t_s).clip(max=flown.times_s.size - 1)
+    close = np.isclose(flown.times_s[common], idas.t_s, rtol=0, atol=1e-9)
+    assert close.sum() > 0.9 * idas.t_s.size and idas.t_s[close][-1] > flown.times_s[-1] - 2.0
+    np.testing.assert_allclose(np.degrees(flown.tracked[common[close], 0]),
+                               idas.alpha_deg[close], rtol=0, atol=1e-3)
+    peak = np.abs(idas.tension_N).max()
+    assert np.abs(flown.tension_N[common[close]] - idas.tension_N[close]).max() <= 1e-6 * peak
+
+
+def test_bad_weights_are_refused():
+    with pytest.raises(ValueError, match="r = 0: must be a finite number > 0"):
+        TrackingWeights(r=0)
+    with pytest.raises(ValueError, match="q_alpha = -1: must be a finite number >= 0"):
+        TrackingWeights(q_alpha=-1)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("factor", [1.02, 0.98])
+def test_the_closed_loop_absorbs_an_ejection_error_the_open_loop_cannot(factor):
+    """deploy_10m ejected 2 % fast or slow: flown open loop the optimum ends 11 deg off
+    the vertical; tracked, within 0.03 deg of the optimum's own final alpha (which rides
+    the 2 deg bound), its rate within the bound and the tether taut throughout."""
+    result = tether_ocp.optimize_deployment(
+        tether_ocp.load_scenario(SCENARIOS / "deploy_10m.toml"))
+    problem, s = result.problem, result.problem.settings
+    law = design_law(problem, result.profile, result.solution.t_f_s, 1.0)
+    rate = s.initial_rate_m_s * factor
+    start = np.concatenate([problem.dynamics.initial_state(s.initial_length_m, rate),
+                            [s.initial_length_m, rate, law.reference[0][14] * law.step.scale[14]]])
+    open_loop = fly(law, law.step, start, problem, feedback=False)
+    closed = fly(law, law.step, start, problem)
+    nominal = fly(law, law.step, law.reference[0] * law.step.scale, problem)
+    print(np.degrees([open_loop.tracked[-1, 0], closed.tracked[-1, 0], nominal.tracked[-1, 0]]),
+          closed.tension_N.min())
+    assert abs(math.degrees(open_loop.tracked[-1, 0] - nominal.tracked[-1, 0])) > 9.0
+    assert abs(math.degrees(closed.tracked[-1, 0] - nominal.tracked[-1, 0])) <= 0.03
+    assert abs(closed.tracked[-1, 2]) <= s.final_rate_max_rad_s
+    assert closed.tension_N.min() > 0.95 * s.tension_margin_N

@@ -1,0 +1,319 @@
+"""Time-varying LQR tracking of an optimal length manoeuvre, sampled at the spool's step.
+
+The spool is commanded every control step Delta: its jerk is the optimum's own jerk plus
+a correction held over the step, L''' = L'''_ref(t) + u_k, with the correction chosen from
+the measured state. The tracked state is z = (x, L, L', L''), the 12 states of
+:class:`~tether_ocp.deployment.dynamics.DeploymentDynamics` and the spool's three, scaled
+by the problem's state scale, the longest length, the rate and the acceleration limits.
+
+* **The one-step map** z_{k+1} = F(z_k, u_k, t_k) integrates the model over one step with
+  CVODES; the same map with another scenario's dynamics is the truth a closed loop flies.
+* **The linearisation** along the reference (the open loop: the optimum's jerk flown from
+  the design start) is F's exact Jacobians, Phi_k = dF/dz and Gamma_k = dF/du, from
+  CVODES's forward sensitivities: the discrete model of the sampled controller, with no
+  approximation of the hold.
+* **The gains** minimise sum_k (y_k' W y_k + r (u_k / j_max)^2) + q_final y_N' W y_N, with
+  y the tracked quantities' deviations from the reference over their units (Bryson's
+  rule): alpha and beta over their final bounds, alpha' and beta' over the final rate
+  bound, L over 1 % of the longest length, L' over the rate limit and L'' over the
+  acceleration limit, linearised (y = C_k dz). The backward Riccati recursion
+  P_k = Q_k + Phi_k' P_{k+1} (Phi_k - Gamma_k K_k), K_k = (R + Gamma_k' P_{k+1} Gamma_k)^-1
+  Gamma_k' P_{k+1} Phi_k, Q_k = C_k' W C_k, gives u_k = -K_k (z_k - z_ref,k).
+* **Saturation.** The command is clipped to the jerk limit, and further so that L'' ends
+  the step within the acceleration limit, below the L'' at which the design model's
+  tension falls to the margin (eq 19 is affine in L''), and L' within the rate limit
+  (with the step's L'' held), in that order of precedence.
+
+The orbit is known (GPS), so the feedback uses the full state; noise and an estimator
+come with the measured quantities.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from tether_ocp.deployment.dynamics import DeploymentDynamics
+from tether_ocp.deployment.problem import DeploymentProblem
+from tether_ocp.dynamics.knots import KnotProfile
+
+LENGTH_UNIT_SHARE = 0.01
+"""The length deviation's unit in the tracking cost: this share of the longest length."""
+
+CVODES_TOLERANCE = 1e-10
+"""CVODES's relative and absolute tolerance on the scaled states of one step."""
+
+
+@dataclass(frozen=True)
+class TrackingWeights:
+    """The weights of the tracking cost, each on a deviation over its unit, squared.
+
+    Parameters
+    ----------
+    q_alpha, q_beta, q_alpha_dot, q_beta_dot, q_length, q_rate, q_accel : the tracked
+        quantities' weights (dimensionless, >= 0).
+    r : the jerk correction's weight (> 0), in units of the jerk limit.
+    q_final : the terminal cost's multiple of the running weights (>= 0).
+
+    The defaults weigh L'' and the jerk a hundred times the rest: with r = q_accel = 1 the
+    corrections ride the limits (deploy_10m with its ejection 2 % fast ends at 3.1 deg
+    of libration, against -1.8 deg with the defaults).
+    """
+
+    q_alpha: float = 1.0
+    q_beta: float = 1.0
+    q_alpha_dot: float = 1.0
+    q_beta_dot: float = 1.0
+    q_length: float = 1.0
+    q_rate: float = 1.0
+    q_accel: float = 100.0
+    r: float = 100.0
+    q_final: float = 100.0
+
+    def __post_init__(self):
+        for name in ("q_alpha", "q_beta", "q_alpha_dot", "q_beta_dot", "q_length", "q_rate",
+                     "q_accel", "q_final"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"{name} = {value}: must be a finite number >= 0")
+        if not (math.isfinite(self.r) and self.r > 0):
+            raise ValueError(f"r = {self.r}: must be a finite number > 0")
+
+    @property
+    def diagonal(self) -> np.ndarray:
+        """(7,) the weights of (alpha, beta, alpha', beta', L, L', L'')."""
+        return np.array([self.q_alpha, self.q_beta, self.q_alpha_dot, self.q_beta_dot,
+                         self.q_length, self.q_rate, self.q_accel])
+
+
+class SpoolStep:
+    """The one-step map of a model over a control step, the jerk correction held.
+
+    Parameters
+    ----------
+    dynamics : the model (design or truth).
+    problem : the statement: its scales and limits.
+    reference : the optimal knots, whose jerk is commanded under the correction.
+
+    Attributes
+    ----------
+    scale : (15,) the units of z: the state scale, longest length, rate and acceleration limits.
+    """
+
+    def __init__(self, dynamics: DeploymentDynamics, problem: DeploymentProblem,
+                 reference: KnotProfile):
+        s = problem.settings
+        self.scale = np.concatenate([problem.state_scale,
+                                     [s.max_length_m, s.max_rate_m_s, s.max_accel_m_s2]])
+        z, tau = ca.SX.sym("z", 15), ca.SX.sym("tau")
+        u, t0, h, t = ca.SX.sym("u"), ca.SX.sym("t0"), ca.SX.sym("h"), ca.SX.sym("t")
+        scale = ca.DM(self.scale)
+        z_si = z * scale
+        xdot, tension, libration = dynamics.function(t, z_si[:12], z_si[12:15])
+        jerk_ref = ca.jacobian(reference.symbolic(t)[2], t)
+        ode = h * ca.substitute(ca.vertcat(xdot, z_si[13], z_si[14], jerk_ref + u) / scale,
+                                t, t0 + h * tau)  # tau in [0, 1] over a step of h s
+        options = {"reltol": CVODES_TOLERANCE, "abstol": CVODES_TOLERANCE,
+                   "max_num_steps": 100_000}
+        integrator = ca.integrator("spool_step", "cvodes",
+                                   {"x": z, "p": ca.vertcat(u, t0, h), "t": tau, "ode": ode},
+                                   0.0, 1.0, options)
+        z0, correction = ca.MX.sym("z0", 15), ca.MX.sym("u")
+        start, length = ca.MX.sym("t0"), ca.MX.sym("h")
+        z1 = integrator(x0=z0, p=ca.vertcat(correction, start, length))["xf"]
+        self.map = ca.Function("step", [z0, correction, start, length], [z1])
+        """(z_k, u, t_k, h) -> z_{k+1}: scaled states, the jerk correction (m/s^3) held over
+        the step from t_k (s) of h (s)."""
+        self.jacobians = ca.Function("step_jacobians", [z0, correction, start, length],
+                                     [z1, ca.jacobian(z1, z0), ca.jacobian(z1, correction)])
+        tracked = ca.vertcat(libration, z_si[12:15])
+        self._outputs = ca.Function("tracked", [t, z], [tracked, tension])
+        margin = problem.settings.tension_margin_N
+        self._taut = ca.Function("taut_accel", [t, z], [dynamics.acceleration_for_tension(
+            t, z_si[:12], z_si[12], z_si[13], margin)])
+        self._tracked_jacobian = ca.Function("tracked_jacobian", [t, z],
+                                             [ca.jacobian(tracked, z)])
+
+    def tracked(self, t_s: float, z: np.ndarray) -> tuple[np.ndarray, float]:
+        """(alpha, beta, alpha', beta' in rad and rad/s, L, L', L'' in SI) and the tension (N)
+        of a scaled state at a time."""
+        values, tension = self._outputs(t_s, z)
+        return values.full().ravel(), float(tension)
+
+    def taut_accel(self, t_s: float, z: np.ndarray) -> float:
+        """The L'' (m/s^2) at which this model's tether carries the tension margin, at a
+        scaled state: any larger L'' lowers the tension below it."""
+        return float(self._taut(t_s, z))
+
+    def tracked_jacobian(self, t_s: float, z: np.ndarray) -> np.ndarray:
+        """(7, 15) d(tracked quantities)/dz at a scaled state."""
+        return self._tracked_jacobian(t_s, z).full()
+
+
+@dataclass(frozen=True)
+class TrackingLaw:
+    """A TVLQR law along a reference.
+
+    Attributes
+    ----------
+    times_s : (N + 1,) the control instants, s: every Delta and every knot (the
+        reference's jerk jumps there, so no step straddles one), the last t_f.
+    reference : (N + 1, 15) the reference's scaled states there.
+    gains : (N, 15) K_k, in jerk-limit units per scaled state.
+    cost_to_go : (N + 1, 15, 15) P_k.
+    step : the design model's one-step map.
+    """
+
+    times_s: np.ndarray
+    reference: np.ndarray
+    gains: np.ndarray
+    cost_to_go: np.ndarray
+    step: SpoolStep
+
+
+
+def tracked_units(problem: DeploymentProblem) -> np.ndarray:
+    """(7,) the units of (alpha, beta, alpha', beta', L, L', L'') in the cost (rad, rad/s,
+    m, m/s, m/s^2): the final bounds, 1 % of the longest length and the spool limits."""
+    s = problem.settings
+    return np.array([s.final_alpha_max_rad, s.final_beta_max_rad, s.final_rate_max_rad_s,
+                     s.final_rate_max_rad_s, LENGTH_UNIT_SHARE * s.max_length_m,
+                     s.max_rate_m_s, s.max_accel_m_s2])
+
+
+def design_law(problem: DeploymentProblem, reference: KnotProfile, t_f_s: float,
+               control_step_s: float, weights: TrackingWeights = TrackingWeights()
+               ) -> TrackingLaw:
+    """The TVLQR law of the module docstring along the reference knots, flown by the
+    design model from the design start over t_f (s).
+
+    The instants are every control step up to t_f and the knots between.
+    """
+    if not control_step_s > 0:
+        raise ValueError(f"control_step_s = {control_step_s}: must be > 0")
+    step = SpoolStep(problem.dynamics, problem, reference)
+    grid = np.append(np.arange(0.0, t_f_s, control_step_s), t_f_s)
+    times = np.unique(np.concatenate([grid, reference.knots[:, 0]]).clip(0.0, t_f_s))
+    times = times[np.concatenate([[True], np.diff(times) > 1e-6 * control_step_s])]
+    times[-1] = t_f_s
+    count = times.size - 1
+    s = problem.settings
+    z = np.concatenate([problem.initial_state, [s.initial_length_m, s.initial_rate_m_s,
+                                                reference.evaluate(0.0)[2][0]]]) / step.scale
+    reference_states = np.empty((count + 1, 15))
+    reference_states[0] = z
+    transitions, inputs = np.empty((count, 15, 15)), np.empty((count, 15))
+    for k in range(count):
+        h = times[k + 1] - times[k]  # the map a closed loop flies, so no error stays zero
+        reference_states[k + 1] = step.map(reference_states[k], 0.0, times[k], h).full().ravel()
+        _, phi, gamma = step.jacobians(reference_states[k], 0.0, times[k], h)
+        transitions[k] = phi.full()
+        inputs[k] = gamma.full().ravel() * s.max_jerk_m_s3  # per jerk-limit unit
+    weight = np.diag(weights.diagonal / tracked_units(problem)**2)
+
+    def running(k):
+        c = step.tracked_jacobian(times[k], reference_states[k])
+        return c.T @ weight @ c
+
+    cost = np.empty((count + 1, 15, 15))
+    cost[-1] = weights.q_final * running(count)
+    gains = np.empty((count, 15))
+    for k in range(count - 1, -1, -1):
+        phi, gamma, p = transitions[k], inputs[k], cost[k + 1]
+        gains[k] = (gamma @ p @ phi) / (weights.r + gamma @ p @ gamma)
+        p_k = running(k) + phi.T @ p @ (phi - np.outer(gamma, gains[k]))
+        cost[k] = 0.5 * (p_k + p_k.T)
+    return TrackingLaw(times, reference_states, gains, cost, step)
+
+
+@dataclass(frozen=True)
+class ClosedLoopRun:
+    """A closed loop flown at the control instants.
+
+    Attributes
+    ----------
+    times_s : (N + 1,) the instants, s.
+    states : (N + 1, 15) z in SI units (the 12 states, L, L', L'').
+    tracked : (N + 1, 7) alpha, beta, alpha', beta' (rad, rad/s), L, L', L''.
+    tension_N : (N + 1,) the tension at the instants, N.
+    correction : (N,) the jerk correction held over each step, m/s^3.
+    saturated : (N,) whether a limit clipped it.
+    cost : the tracking cost of the module docstring, flown.
+    """
+
+    times_s: np.ndarray
+    states: np.ndarray
+    tracked: np.ndarray
+    tension_N: np.ndarray
+    correction: np.ndarray
+    saturated: np.ndarray
+    cost: float
+
+
+def fly(law: TrackingLaw, truth: SpoolStep, start: np.ndarray, problem: DeploymentProblem,
+        weights: TrackingWeights = TrackingWeights(), *, feedback: bool = True,
+        saturate: bool = True) -> ClosedLoopRun:
+    """Fly the truth's one-step map from ``start`` (15, SI) under the law: u_k = -K_k
+    (z_k - z_ref,k), clipped to the limits (module docstring) if ``saturate``; with
+    ``feedback`` False the open loop: the optimum's jerk program, uncorrected (u = 0).""" 
+    s = problem.settings
+    count = law.gains.shape[0]
+    scale = truth.scale
+    units = tracked_units(problem)
+    weight = weights.diagonal / units**2
+    z = np.asarray(start, dtype=float) / scale
+    states, tracked = np.empty((count + 1, 15)), np.empty((count + 1, 7))
+    tension = np.empty(count + 1)
+    correction, saturated = np.zeros(count), np.zeros(count, dtype=bool)
+    reference_tracked = np.array([law.step.tracked(t, z_ref)[0]
+                                  for t, z_ref in zip(law.times_s, law.reference)])
+    cost = 0.0
+    for k in range(count + 1):
+        states[k] = z * scale
+        tracked[k], tension[k] = truth.tracked(law.times_s[k], z)
+        deviation = tracked[k] - reference_tracked[k]
+        cost += (weights.q_final if k == count else 1.0) * float(deviation**2 @ weight)
+        if k == count:
+            break
+        step = law.times_s[k + 1] - law.times_s[k]
+        u = 0.0
+        if feedback:
+            u = -float(law.gains[k] @ (z - law.reference[k])) * s.max_jerk_m_s3
+            if saturate:
+                clipped = _within_limits(u, states[k][13], states[k][14], problem, step,
+                                         (law.reference[k + 1][14] - law.reference[k][14])
+                                         * scale[14] / step,
+                                         max(law.step.taut_accel(law.times_s[k], z),
+                                             law.reference[k + 1][14] * scale[14]))
+                saturated[k], u = clipped != u, clipped
+        correction[k] = u
+        cost += weights.r * (u / s.max_jerk_m_s3)**2
+        z = truth.map(z, u, law.times_s[k], step).full().ravel()
+    return ClosedLoopRun(law.times_s, states, tracked, tension, correction, saturated, cost)
+
+
+def _within_limits(u: float, rate: float, accel: float, problem: DeploymentProblem,
+                   step_s: float, jerk_ref: float, taut_accel: float) -> float:
+    """The correction u (m/s^3) clipped so that the jerk stays within its limit, then, as
+    far as that allows, L'' ends the step within its limit, then below ``taut_accel`` (the
+    design model's L'' that keeps the tension margin, or the reference's own where that
+    rides the margin), then L' within its limit: each
+    later limit only narrows what the earlier ones leave, and when it cannot be met the
+    nearest value that keeps the earlier ones is taken."""
+    s = problem.settings
+    limits = [(-s.max_jerk_m_s3, s.max_jerk_m_s3),
+              ((-s.max_accel_m_s2 - accel) / step_s, (s.max_accel_m_s2 - accel) / step_s),
+              (-math.inf, (taut_accel - accel) / step_s),
+              (2 * (-s.max_rate_m_s - rate - accel * step_s) / step_s**2,
+               2 * (s.max_rate_m_s - rate - accel * step_s) / step_s**2)]
+    low, high = -math.inf, math.inf
+    for limit_low, limit_high in limits:
+        limit_low, limit_high = limit_low - jerk_ref, limit_high - jerk_ref
+        if limit_low > high or limit_high < low:  # out of reach: as near as the others allow
+            low = high = min(max(limit_low if limit_low > high else limit_high, low), high)
+            break
+        low, high = max(low, limit_low), min(high, limit_high)
+    return min(max(u, low), high)
