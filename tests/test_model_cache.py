@@ -28,6 +28,7 @@ DATA_CHANGES = [  # every data key of the scenario schema, to another valid valu
     {"propagation": {"duration_orbits": 2.0, "integrator": "cvodes", "cvodes_method": "bdf"}},
     {"propagation": {"state_correction": "paper", "correction_interval_s": 100.0}},
     {"libration": {"alpha_deg": 5.0}, "name": "another", "description": "another"},
+    {"control": {"control_step_s": 2.0, "r": 10.0, "design_forces": "scenario"}},
 ]
 
 
@@ -44,7 +45,7 @@ def test_every_data_key_is_changed_here():
     changed = {(table, key) for change in DATA_CHANGES for table, entries in change.items()
                if isinstance(entries, dict) for key in entries}
     assert marked - changed == ELSEWHERE
-    assert set(whole) == {"name", "description", "libration", "uncertainty"}
+    assert set(whole) == {"name", "description", "libration", "uncertainty", "control"}
 
 
 def _fresh(scenario) -> tether_ocp.RigidTether:

@@ -196,7 +196,7 @@ def test_unknown_key_lists_valid_keys(tmp_path):
 
 def test_unknown_table_lists_valid_tables(tmp_path):
     message = _error(tmp_path, {"orbits": {"altitude_km": 400.0}})
-    assert ("unknown key orbits; valid keys: deployment, description, forces, libration, name, "
+    assert ("unknown key orbits; valid keys: control, deployment, description, forces, libration, name, "
             "orbit," in message)
 
 

@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 
 import tether_ocp
-from tether_ocp.deployment.tracking import TrackingWeights, design_law, fly
+from tether_ocp.deployment.tracking import design_law, fly
+from tether_ocp.scenario import TrackingWeights
 from tether_ocp.deployment.transcription import Transcription
 from tether_ocp.deployment.verification import propagate_profile
 

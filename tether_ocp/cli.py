@@ -6,14 +6,16 @@ propagates a scenario; ``tether-ocp correction SCENARIO [--metric paper|mass]
 plots the tether length and its error for both (the paper's Fig. 10);
 ``tether-ocp gallery DIR [--scenarios DIR] [--benchmark PATH.json]`` writes the key
 figures as PNG; ``tether-ocp deploy SCENARIO [--out TRAJ.csv] [--profile PROFILE.csv]
-[--plot PATH.png] [--baselines] [--summary]`` designs the scenario's [deployment] with IPOPT
-and re-simulates it.
+[--plot PATH.png] [--baselines] [--closed-loop [--flight FLIGHT.csv]] [--summary]`` designs
+the scenario's [deployment] with IPOPT and re-simulates it, and with ``--closed-loop`` flies
+it open and closed loop on the scenario's own model.
 
 Progress, messages and warnings (``tether-ocp: warning: ...``) go to stderr;
 ``--summary`` prints exactly one JSON object on stdout. Exit status: 0 done, 1 bad
 input, failed integration or no deployment found, 3 the tether went slack and the run
 stopped there (the trajectory up to that instant is still written), 4 the re-simulated
-optimal deployment breaks a bound (its files are still written).
+optimal deployment breaks a bound, or its tracked flight fails (its files are still
+written).
 
 The sensitivity studies: ``tether-ocp sensitivity SCENARIO [--out PATH.csv|PATH.nc]
 [--plot PATH.png] [--summary]`` (dT/dq by forward sensitivities), ``tether-ocp envelope
@@ -109,6 +111,16 @@ def _parser() -> argparse.ArgumentParser:
     deploy.add_argument("--baselines", action="store_true",
                         help="also propagate the constant-deceleration and tension-law "
                              "baselines over the horizon and report them (--plot implies it)")
+    deploy.add_argument("--closed-loop", action="store_true",
+                        help="also track the optimum with the [control] law and fly it open "
+                             "and closed loop on the scenario's own model (the design on "
+                             "[control] design_forces); exit 0 only if the closed loop "
+                             "succeeds")
+    deploy.add_argument("--flight", type=Path,
+                        help="with --closed-loop, write the closed loop's flight (.csv): "
+                             "t_s, length_m, length_rate_m_s, length_accel_m_s2, tension_N, "
+                             "alpha_deg, beta_deg, alpha_dot_rad_s, beta_dot_rad_s, "
+                             "correction_m_s3, saturated")
     deploy.add_argument("--summary", action="store_true",
                         help="print the summary as one JSON object on stdout")
     cache = commands.add_parser(
@@ -437,9 +449,14 @@ def _deploy(args: argparse.Namespace) -> int:
     from tether_ocp.deployment.baselines import evaluate_baselines
     from tether_ocp.deployment.solve import optimize_deployment
 
-    for option, path in (("--out", args.out), ("--profile", args.profile)):
+    for option, path in (("--out", args.out), ("--profile", args.profile),
+                         ("--flight", args.flight)):
         if not _suffix_ok(path, (".csv",)):
             return _fail(f"{option} {path}: must end in .csv")
+    if args.flight is not None and not args.closed_loop:
+        return _fail("--flight needs --closed-loop")
+    if args.closed_loop:
+        return _closed_loop(args)
     result = optimize_deployment(_load(args), progress=_progress)
     summary = result.summary()
     if not result.solved:
@@ -461,6 +478,24 @@ def _deploy(args: argparse.Namespace) -> int:
     if args.summary:
         print(json.dumps(summary))
     return EXIT_OK if result.status == "verified" else EXIT_VIOLATED
+
+
+def _closed_loop(args: argparse.Namespace) -> int:
+    from tether_ocp.deployment.closed_loop import DesignNotVerifiedError, fly_closed_loop
+
+    try:
+        result = fly_closed_loop(_load(args), progress=_progress)
+    except DesignNotVerifiedError as err:
+        return _fail(str(err))
+    _write(args.profile, result.design.profile.to_csv)
+    _write(args.out, result.design.to_csv)
+    _write(args.flight, result.closed_loop.to_csv)
+    print(result.design.message, file=sys.stderr)
+    for flight in (result.open_loop, result.closed_loop):
+        print(flight.message, file=sys.stderr)
+    if args.summary:
+        print(json.dumps({"design": result.design.summary(), **result.summary()}))
+    return EXIT_OK if result.closed_loop.success else EXIT_VIOLATED
 
 
 def _warn(message, category, filename, lineno, file=None, line=None) -> None:

@@ -39,54 +39,13 @@ import numpy as np
 from tether_ocp.deployment.dynamics import DeploymentDynamics
 from tether_ocp.deployment.problem import DeploymentProblem
 from tether_ocp.dynamics.knots import KnotProfile
+from tether_ocp.scenario import TrackingWeights
 
 LENGTH_UNIT_SHARE = 0.01
 """The length deviation's unit in the tracking cost: this share of the longest length."""
 
 CVODES_TOLERANCE = 1e-10
 """CVODES's relative and absolute tolerance on the scaled states of one step."""
-
-
-@dataclass(frozen=True)
-class TrackingWeights:
-    """The weights of the tracking cost, each on a deviation over its unit, squared.
-
-    Parameters
-    ----------
-    q_alpha, q_beta, q_alpha_dot, q_beta_dot, q_length, q_rate, q_accel : the tracked
-        quantities' weights (dimensionless, >= 0).
-    r : the jerk correction's weight (> 0), in units of the jerk limit.
-    q_final : the terminal cost's multiple of the running weights (>= 0).
-
-    The defaults weigh L'' and the jerk a hundred times the rest: with r = q_accel = 1 the
-    corrections ride the limits (deploy_10m with its ejection 2 % fast ends at 3.1 deg
-    of libration, against -1.8 deg with the defaults).
-    """
-
-    q_alpha: float = 1.0
-    q_beta: float = 1.0
-    q_alpha_dot: float = 1.0
-    q_beta_dot: float = 1.0
-    q_length: float = 1.0
-    q_rate: float = 1.0
-    q_accel: float = 100.0
-    r: float = 100.0
-    q_final: float = 100.0
-
-    def __post_init__(self):
-        for name in ("q_alpha", "q_beta", "q_alpha_dot", "q_beta_dot", "q_length", "q_rate",
-                     "q_accel", "q_final"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0):
-                raise ValueError(f"{name} = {value}: must be a finite number >= 0")
-        if not (math.isfinite(self.r) and self.r > 0):
-            raise ValueError(f"r = {self.r}: must be a finite number > 0")
-
-    @property
-    def diagonal(self) -> np.ndarray:
-        """(7,) the weights of (alpha, beta, alpha', beta', L, L', L'')."""
-        return np.array([self.q_alpha, self.q_beta, self.q_alpha_dot, self.q_beta_dot,
-                         self.q_length, self.q_rate, self.q_accel])
 
 
 class SpoolStep:
@@ -175,6 +134,12 @@ class TrackingLaw:
 
 
 
+def weight_diagonal(weights: TrackingWeights) -> np.ndarray:
+    """(7,) the weights of (alpha, beta, alpha', beta', L, L', L'')."""
+    return np.array([weights.q_alpha, weights.q_beta, weights.q_alpha_dot, weights.q_beta_dot,
+                     weights.q_length, weights.q_rate, weights.q_accel])
+
+
 def tracked_units(problem: DeploymentProblem) -> np.ndarray:
     """(7,) the units of (alpha, beta, alpha', beta', L, L', L'') in the cost (rad, rad/s,
     m, m/s, m/s^2): the final bounds, 1 % of the longest length and the spool limits."""
@@ -212,7 +177,7 @@ def design_law(problem: DeploymentProblem, reference: KnotProfile, t_f_s: float,
         _, phi, gamma = step.jacobians(reference_states[k], 0.0, times[k], h)
         transitions[k] = phi.full()
         inputs[k] = gamma.full().ravel() * s.max_jerk_m_s3  # per jerk-limit unit
-    weight = np.diag(weights.diagonal / tracked_units(problem)**2)
+    weight = np.diag(weight_diagonal(weights) / tracked_units(problem)**2)
 
     def running(k):
         c = step.tracked_jacobian(times[k], reference_states[k])
@@ -263,7 +228,7 @@ def fly(law: TrackingLaw, truth: SpoolStep, start: np.ndarray, problem: Deployme
     count = law.gains.shape[0]
     scale = truth.scale
     units = tracked_units(problem)
-    weight = weights.diagonal / units**2
+    weight = weight_diagonal(weights) / units**2
     z = np.asarray(start, dtype=float) / scale
     states, tracked = np.empty((count + 1, 15)), np.empty((count + 1, 7))
     tension = np.empty(count + 1)

@@ -15,15 +15,18 @@ entry points re-exported here).
 from tether_ocp.scenario.build import load_scenario, parse_override, scenario_from_dict
 from tether_ocp.scenario.types import (VALID_ATMOSPHERES, VALID_BODIES, VALID_GRAVITY,
                                        VALID_INTEGRATORS, VALID_ON_SLACK,
-                                       VALID_STATE_CORRECTIONS, Deployment, Distribution,
-                                       Forces, Scenario, ScenarioError, Uncertainty)
+                                       VALID_STATE_CORRECTIONS, Control, Deployment,
+                                       Distribution, Forces, Scenario, ScenarioError,
+                                       TrackingWeights, Uncertainty)
 
 __all__ = [
+    "Control",
     "Deployment",
     "Distribution",
     "Forces",
     "Scenario",
     "ScenarioError",
+    "TrackingWeights",
     "Uncertainty",
     "VALID_ATMOSPHERES",
     "VALID_BODIES",

@@ -3,6 +3,7 @@ the rules that tie keys and tables together, and the public entry points."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import tomllib
 from collections.abc import Mapping
@@ -20,10 +21,10 @@ from tether_ocp.integrators.registry import default_rtol, rtol_floor
 from tether_ocp.scenario.schema import BARE_KEY, BARE_WORD, error, fmt, parse_epoch, validate
 from tether_ocp.scenario.types import (DEPLOYMENT_HORIZON_ORBITS, MAX_APOGEE_RADIUS_M,
                                        MAX_AREA_TO_MASS_M2_KG, MAX_DURATION_S, MAX_OUTPUTS,
-                                       MAX_TETHER_FRACTION, MIN_DRAG_PERIGEE_KM, Deployment,
+                                       MAX_TETHER_FRACTION, MIN_DRAG_PERIGEE_KM, Control, Deployment,
                                        Distribution, Forces, Libration, Orbit, Propagation,
                                        Satellites, Scenario, ScenarioError, Tether,
-                                       Uncertainty)
+                                       TrackingWeights, Uncertainty)
 
 def _build_orbit(raw: dict, source: str) -> Orbit:
     if "altitude_km" in raw:
@@ -426,7 +427,15 @@ def scenario_from_dict(data: Mapping, source: str = "<dict>") -> Scenario:
         raw=raw,
         uncertainty=_build_uncertainty(raw["uncertainty"], lib, source),
         deployment=deployment,
+        control=_build_control(raw["control"]),
     )
+
+
+def _build_control(raw: dict) -> Control:
+    weights = TrackingWeights(**{field.name: raw[field.name]
+                                 for field in dataclasses.fields(TrackingWeights)})
+    return Control(raw["law"], raw["control_step_s"], weights, raw["design_forces"],
+                   raw["success_margin"])
 
 
 def load_scenario(path: str | PathLike, overrides: Mapping | None = None) -> Scenario:

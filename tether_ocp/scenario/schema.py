@@ -24,7 +24,9 @@ from tether_ocp.dynamics.rigid import LAYOUTS as VALID_LAYOUTS
 from tether_ocp.integrators.base import CVODES_METHODS as VALID_CVODES_METHODS
 from tether_ocp.scenario.types import (MASS_RANGE_KG, MAX_RATE_RAD_S, MIN_TETHER_M,
                                        VALID_ATMOSPHERES, VALID_BODIES, VALID_DISTRIBUTIONS,
-                                       VALID_GRAVITY, VALID_INTEGRATORS, VALID_OBJECTIVES,
+                                       VALID_DESIGN_FORCES, VALID_GRAVITY, VALID_INTEGRATORS,
+                                       VALID_LAWS, VALID_OBJECTIVES, VALID_SUCCESS_MARGINS,
+                                       TrackingWeights,
                                        VALID_ON_SLACK,
                                        VALID_STATE_CORRECTIONS, VALID_TETHER_MODELS,
                                        ScenarioError)
@@ -250,6 +252,16 @@ _TABLES: dict[str, _Table] = {
         }
     ),
 }
+
+_WEIGHTS = {field.name: field.default for field in dataclasses.fields(TrackingWeights)}
+_TABLES["control"] = _Table({
+    "law": _Key(str, default="tvlqr", check=_one_of(VALID_LAWS)),
+    "control_step_s": _Key(float, default=1.0, check=_positive),
+    **{name: _Key(float, default=default, check=_positive if name == "r" else _non_negative)
+       for name, default in _WEIGHTS.items()},
+    "design_forces": _Key(str, default="point-mass", check=_one_of(VALID_DESIGN_FORCES)),
+    "success_margin": _Key(str, default="margin", check=_one_of(VALID_SUCCESS_MARGINS)),
+}, data=True)
 
 _DIST_KEY = _Key(str, True, check=_one_of(VALID_DISTRIBUTIONS))
 _DISTRIBUTION_KEYS = {

@@ -4,6 +4,7 @@ model and its data serve (the limits the validation enforces)."""
 from __future__ import annotations
 
 import copy
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from datetime import datetime
@@ -55,6 +56,9 @@ every one of their segments is evaluated at every step."""
 MAX_OUTPUTS = 1_000_000
 """Most outputs of a run: each holds ~2 kB of results while they are evaluated (2 GB)."""
 VALID_OBJECTIVES = ("min-time", "min-effort")
+VALID_LAWS = ("tvlqr",)
+VALID_DESIGN_FORCES = ("point-mass", "scenario")
+VALID_SUCCESS_MARGINS = ("margin", "taut")
 DEPLOYMENT_HORIZON_ORBITS = 3.0
 """The horizon of a min-time [deployment] scenario that gives no duration, in Keplerian
 periods: the longest t_f considered and the span over which the baselines are judged."""
@@ -372,6 +376,72 @@ class Deployment:
 
 
 @dataclass(frozen=True)
+class TrackingWeights:
+    """The weights of the tracking cost, each on a deviation over its unit, squared
+    (:mod:`tether_ocp.deployment.tracking`).
+
+    Parameters
+    ----------
+    q_alpha, q_beta, q_alpha_dot, q_beta_dot, q_length, q_rate, q_accel : float
+        The tracked quantities' weights (dimensionless, >= 0).
+    r : float
+        The jerk correction's weight (> 0), in units of the jerk limit.
+    q_final : float
+        The terminal cost's multiple of the running weights (>= 0).
+
+    The defaults weigh L'' and the jerk a hundred times the rest: with r = q_accel = 1 the
+    corrections ride the spool limits (the README's closed-loop section).
+    """
+
+    q_alpha: float = 1.0
+    q_beta: float = 1.0
+    q_alpha_dot: float = 1.0
+    q_beta_dot: float = 1.0
+    q_length: float = 1.0
+    q_rate: float = 1.0
+    q_accel: float = 100.0
+    r: float = 100.0
+    q_final: float = 100.0
+
+    def __post_init__(self):
+        for name in ("q_alpha", "q_beta", "q_alpha_dot", "q_beta_dot", "q_length", "q_rate",
+                     "q_accel", "q_final"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"{name} = {value}: must be a finite number >= 0")
+        if not (math.isfinite(self.r) and self.r > 0):
+            raise ValueError(f"r = {self.r}: must be a finite number > 0")
+
+
+@dataclass(frozen=True)
+class Control:
+    """The closed loop that tracks the [deployment] optimum (``[control]``; see
+    :mod:`tether_ocp.deployment.closed_loop`).
+
+    Attributes
+    ----------
+    law : str
+        ``"tvlqr"``: time-varying LQR gains along the optimum.
+    control_step_s : float
+        The spool's command is updated this often, s.
+    weights : TrackingWeights
+        The tracking cost.
+    design_forces : str
+        ``"point-mass"``: the optimum and the gains on point-mass gravity alone, the truth
+        on the scenario's [forces]; ``"scenario"``: both on the scenario's forces.
+    success_margin : str
+        ``"margin"``: a flight succeeds with the tension at or above the margin
+        throughout; ``"taut"``: above 0.
+    """
+
+    law: str
+    control_step_s: float
+    weights: TrackingWeights
+    design_forces: str
+    success_margin: str
+
+
+@dataclass(frozen=True)
 class Scenario:
     """A validated scenario in SI units.
 
@@ -387,6 +457,8 @@ class Scenario:
         Where the scenario came from (file path or ``"<dict>"``), used in error messages.
     uncertainty : Uncertainty or None
         The ``[uncertainty]`` table (Monte Carlo sweeps), None if the scenario has none.
+    control : Control
+        The ``[control]`` table (its defaults when the file has none).
     raw : dict
         The validated input in TOML units, defaults filled in and numbers as floats
         (not the defaults that follow from other keys: ``rtol`` from the integrator,
@@ -405,6 +477,7 @@ class Scenario:
     raw: dict = field(repr=False)
     uncertainty: Uncertainty | None = None
     deployment: Deployment | None = None
+    control: Control | None = None
 
     def updated(self, changes: Mapping) -> Scenario:
         """Return the scenario with ``changes`` deep-merged into ``raw`` and re-validated.

@@ -1,0 +1,163 @@
+"""The closed loop of a scenario: its [deployment] optimum, designed on the design model,
+tracked by the [control] law while the truth, the scenario's own model, flies it.
+
+The design model is the scenario with point-mass gravity alone (``design_forces =
+"point-mass"``, the default) or the scenario itself (``"scenario"``); the gains come from
+the design model (:mod:`tether_ocp.deployment.tracking`), the flight from the scenario's
+[forces]. The same optimum is also flown open loop (its jerk program uncorrected) on the
+truth, so the two can be compared sample by sample.
+
+A flight succeeds when every final libration bound holds at t_f and the tension stays at
+or above ``tension_margin_N`` at every control instant (above 0 with ``success_margin =
+"taut"``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from tether_ocp.deployment.dynamics import DeploymentDynamics
+from tether_ocp.deployment.problem import DeploymentProblem
+from tether_ocp.deployment.solve import DeploymentResult, optimize_deployment
+from tether_ocp.deployment.tracking import (ClosedLoopRun, SpoolStep, TrackingLaw,
+                                            design_law, fly)
+from tether_ocp.scenario import Scenario, scenario_from_dict
+from tether_ocp.tables import write_csv
+
+FLIGHT_COLUMNS = ("t_s", "length_m", "length_rate_m_s", "length_accel_m_s2", "tension_N",
+                  "alpha_deg", "beta_deg", "alpha_dot_rad_s", "beta_dot_rad_s",
+                  "correction_m_s3", "saturated")
+"""The columns of a flight's CSV (the correction and its clipping are held over the step
+that starts at the row's time; the last row has none)."""
+
+
+def design_scenario(scenario: Scenario) -> Scenario:
+    """The scenario the optimum and the gains are designed on ([control] design_forces)."""
+    if scenario.control.design_forces == "scenario":
+        return scenario
+    return scenario_from_dict({**scenario.raw, "forces": {"gravity": "point-mass"}},
+                              scenario.source)
+
+
+@dataclass(frozen=True)
+class Flight:
+    """One flight on the truth: open loop or closed loop."""
+
+    name: str
+    run: ClosedLoopRun
+    problem: DeploymentProblem
+
+    @property
+    def final_bounds_met(self) -> bool:
+        final = np.abs(self.run.tracked[-1, :4])
+        return bool(np.all(final <= self.problem.final_libration_bounds))
+
+    @property
+    def taut(self) -> bool:
+        """Whether the tension stayed at or above the success floor at every instant: the
+        margin, or 0 with [control] success_margin = "taut"."""
+        floor = (0.0 if self.problem.scenario.control.success_margin == "taut"
+                 else self.problem.settings.tension_margin_N)
+        return bool(self.run.tension_N.min() >= floor)
+
+    @property
+    def success(self) -> bool:
+        return self.final_bounds_met and self.taut
+
+    def summary(self) -> dict[str, Any]:
+        """JSON-ready figures: success, the final libration, the tension's extremes and
+        the spool effort (the rms L'' over the flight, m/s^2)."""
+        run, times = self.run, self.run.times_s
+        alpha, beta, alpha_dot, beta_dot = run.tracked[-1, :4]
+        accel = run.tracked[:, 6]
+        effort = math.sqrt(float(np.sum(0.5 * (accel[1:]**2 + accel[:-1]**2) * np.diff(times))
+                                 / (times[-1] - times[0])))
+        return {"success": self.success, "final_bounds_met": self.final_bounds_met,
+                "taut": self.taut, "final_alpha_deg": math.degrees(alpha),
+                "final_beta_deg": math.degrees(beta), "final_alpha_dot_rad_s": float(alpha_dot),
+                "final_beta_dot_rad_s": float(beta_dot),
+                "tension_min_N": float(run.tension_N.min()),
+                "tension_max_N": float(run.tension_N.max()),
+                "spool_effort_rms_m_s2": effort,
+                "saturated_steps": int(run.saturated.sum())}
+
+    @property
+    def message(self) -> str:
+        """One line: the verdict and the figures it rests on."""
+        figures = self.summary()
+        misses = [why for ok, why in ((self.final_bounds_met, "a final libration bound missed"),
+                                      (self.taut, "the tension below the success floor"))
+                  if not ok]
+        verdict = "succeeds" if self.success else "fails (" + ", ".join(misses) + ")"
+        return (f"{self.name}: {verdict}; final alpha {figures['final_alpha_deg']:.3f} deg, "
+                f"beta {figures['final_beta_deg']:.3f} deg, alpha' "
+                f"{figures['final_alpha_dot_rad_s']:.2e} rad/s; tension "
+                f"{figures['tension_min_N']:.4g} to {figures['tension_max_N']:.4g} N")
+
+    def to_csv(self, path) -> None:
+        """Write the flight (:data:`FLIGHT_COLUMNS`)."""
+        run = self.run
+        held = np.append(run.correction, np.nan)
+        clipped = np.append(run.saturated.astype(float), np.nan)
+        values = (run.times_s, run.tracked[:, 4], run.tracked[:, 5], run.tracked[:, 6],
+                  run.tension_N, np.degrees(run.tracked[:, 0]), np.degrees(run.tracked[:, 1]),
+                  run.tracked[:, 2], run.tracked[:, 3], held, clipped)
+        write_csv(path, dict(zip(FLIGHT_COLUMNS, values)))
+
+
+@dataclass(frozen=True)
+class ClosedLoopResult:
+    """The design, its law and the two flights on the truth."""
+
+    design: DeploymentResult
+    law: TrackingLaw
+    open_loop: Flight
+    closed_loop: Flight
+
+    def summary(self) -> dict[str, Any]:
+        control = self.design.problem.scenario.control
+        return {"law": control.law, "control_step_s": control.control_step_s,
+                "design_forces": control.design_forces, "instants": int(self.law.times_s.size),
+                "design_t_f_s": self.design.solution.t_f_s,
+                "open_loop": self.open_loop.summary(), "closed_loop": self.closed_loop.summary()}
+
+
+class DesignNotVerifiedError(RuntimeError):
+    """The design model's optimum was not verified: there is nothing to track."""
+
+
+def fly_closed_loop(scenario: Scenario, progress: Callable[[str], None] | None = None
+                    ) -> ClosedLoopResult:
+    """Design the scenario's optimum on the design model, derive the [control] law, and fly
+    it open and closed loop on the scenario's own model from the scenario's start.
+
+    Raises
+    ------
+    DesignNotVerifiedError : the optimum was not found or not verified (its message says why).
+    """
+    say = progress or (lambda message: None)
+    design = optimize_deployment(design_scenario(scenario), progress=progress)
+    if design.status != "verified":
+        raise DesignNotVerifiedError(f"no verified optimum to track: {design.message}")
+    control, problem = scenario.control, design.problem
+    say(f"{scenario.name}: TVLQR gains along the optimum every {control.control_step_s:g} s")
+    law = design_law(problem, design.profile, design.solution.t_f_s, control.control_step_s,
+                     control.weights)
+    truth_dynamics = DeploymentDynamics(scenario)
+    truth = SpoolStep(truth_dynamics, problem, design.profile)
+    s = problem.settings
+    start = np.concatenate([truth_dynamics.initial_state(s.initial_length_m, s.initial_rate_m_s),
+                            [s.initial_length_m, s.initial_rate_m_s,
+                             law.reference[0][14] * law.step.scale[14]]])
+    flights = []
+    for name, feedback in (("open loop", False), ("closed loop", True)):
+        say(f"{scenario.name}: flying the {name} on the scenario's own model")
+        flights.append(Flight(name, fly(law, truth, start, problem, control.weights,
+                                        feedback=feedback), problem))
+    return ClosedLoopResult(design, law, *flights)
+
