@@ -21,7 +21,8 @@ def deploy_10m():
 
 
 def test_control_defaults(deploy_10m):
-    assert deploy_10m.control == Control("tvlqr", 1.0, TrackingWeights(), "point-mass", "margin")
+    assert deploy_10m.control == Control("tvlqr", 1.0, TrackingWeights(), "point-mass", "margin",
+                                         0.5, 1.5)
     tuned = deploy_10m.updated({"control": {"r": 10.0, "q_alpha": 4.0, "control_step_s": 0.5}})
     assert tuned.control.weights == TrackingWeights(r=10.0, q_alpha=4.0)
     assert tuned.control.control_step_s == 0.5
@@ -36,6 +37,9 @@ def test_control_defaults(deploy_10m):
                               '"scenario"'),
     ({"success_margin": "slack"}, '[control] success_margin = "slack": must be one of '
                                   '"margin", "taut"'),
+    ({"reference_bounds_share": 0.0}, "[control] reference_bounds_share = 0.0: must be in "
+                                      "(0, 1]"),
+    ({"reference_margin_factor": 0.9}, "[control] reference_margin_factor = 0.9: must be >= 1"),
     ({"q_libration": 1.0}, "[control] q_libration"),
 ])
 def test_bad_control_values_are_one_line_errors(deploy_10m, changes, message):
@@ -51,22 +55,36 @@ def test_a_flight_file_needs_the_closed_loop(capsys, tmp_path):
     assert capsys.readouterr().err.strip() == "tether-ocp: error: --flight needs --closed-loop"
 
 
+def test_the_reference_is_designed_inside_the_judged_bounds(deploy_10m):
+    from tether_ocp.deployment.closed_loop import design_scenario
+
+    perturbed = tether_ocp.load_scenario(SCENARIOS / "deploy_10m_perturbed.toml")
+    design = design_scenario(perturbed.updated({"control": {"reference_bounds_share": 0.25}}))
+    d, judged = design.deployment, perturbed.deployment
+    assert (d.final_alpha_max_rad, d.final_beta_max_rad, d.final_rate_max_rad_s) == \
+        pytest.approx((0.25 * judged.final_alpha_max_rad, 0.25 * judged.final_beta_max_rad,
+                       0.25 * judged.final_rate_max_rad_s), rel=1e-15)
+    assert d.tension_margin_N == pytest.approx(1.5 * judged.tension_margin_N, rel=1e-15)
+    assert design.forces.gravity == "point-mass" and not design.forces.perturbed
+    kept = design_scenario(perturbed.updated({"control": {"design_forces": "scenario"}}))
+    assert kept.forces == perturbed.forces
+
+
 @pytest.mark.slow
-def test_the_closed_loop_pulls_a_perturbed_flight_back_towards_the_design(tmp_path, capsys):
-    """deploy_10m designed on point-mass gravity and flown with every force: open loop it
-    ends 2.3 deg beyond the design's final alpha and below the margin; tracked, within
-    0.9 deg and the tension higher throughout."""
+def test_the_closed_loop_succeeds_with_every_force_where_the_open_loop_fails(tmp_path, capsys):
+    """deploy_10m's reference designed on point-mass gravity inside its bounds (half the
+    final bounds, 1.5 times the margin) and flown with every force: open loop it ends
+    beyond the 2 deg bound; tracked, inside it with the margin kept."""
     flight = tmp_path / "flight.csv"
     status = main(["deploy", str(SCENARIOS / "deploy_10m_perturbed.toml"), "--closed-loop",
                    "--flight", str(flight), "--summary"])
     summary = json.loads(capsys.readouterr().out)
-    design = summary["design"]["verified_final_alpha_deg"]
     open_loop, closed = summary["open_loop"], summary["closed_loop"]
-    print(design, open_loop, closed)
+    print(open_loop, closed)
     assert summary["design"]["status"] == "verified" and summary["design_forces"] == "point-mass"
-    assert abs(open_loop["final_alpha_deg"] - design) > 2.0
-    assert abs(closed["final_alpha_deg"] - design) < 0.5 * abs(open_loop["final_alpha_deg"] - design)
-    assert closed["tension_min_N"] > open_loop["tension_min_N"]
-    assert status == (0 if closed["success"] else 4)
+    assert not open_loop["success"] and abs(open_loop["final_alpha_deg"]) > 2.0
+    assert closed["success"] and abs(closed["final_alpha_deg"]) <= 2.0
+    assert closed["tension_min_N"] >= 2e-5
+    assert status == 0
     header = flight.read_text().splitlines()[0]
     assert header.startswith("t_s,length_m,length_rate_m_s,length_accel_m_s2,tension_N")

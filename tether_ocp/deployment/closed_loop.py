@@ -4,8 +4,11 @@ tracked by the [control] law while the truth, the scenario's own model, flies it
 The design model is the scenario with point-mass gravity alone (``design_forces =
 "point-mass"``, the default) or the scenario itself (``"scenario"``); the gains come from
 the design model (:mod:`tether_ocp.deployment.tracking`), the flight from the scenario's
-[forces]. The same optimum is also flown open loop (its jerk program uncorrected) on the
-truth, so the two can be compared sample by sample.
+[forces]. The reference is designed inside the bounds the flights are judged by: to
+``reference_bounds_share`` of the final libration bounds and ``reference_margin_factor``
+times the tension margin, since an optimum rides its bounds and a tracked flight then
+ends on either side of them. The same optimum is also flown open loop (its jerk program
+uncorrected) on the truth, so the two can be compared sample by sample.
 
 A flight succeeds when every final libration bound holds at t_f and the tension stays at
 or above ``tension_margin_N`` at every control instant (above 0 with ``success_margin =
@@ -37,10 +40,17 @@ that starts at the row's time; the last row has none)."""
 
 
 def design_scenario(scenario: Scenario) -> Scenario:
-    """The scenario the optimum and the gains are designed on ([control] design_forces)."""
-    if scenario.control.design_forces == "scenario":
-        return scenario
-    return scenario_from_dict({**scenario.raw, "forces": {"gravity": "point-mass"}},
+    """The scenario the optimum and the gains are designed on: its [forces] or point-mass
+    gravity alone ([control] design_forces), the final bounds and the margin of the
+    [control] reference keys."""
+    control, raw = scenario.control, scenario.raw
+    deployment = dict(raw["deployment"])
+    for key in ("final_alpha_max_deg", "final_beta_max_deg", "final_rate_max_rad_s"):
+        deployment[key] = raw["deployment"][key] * control.reference_bounds_share
+    deployment["tension_margin_N"] = (raw["deployment"]["tension_margin_N"]
+                                      * control.reference_margin_factor)
+    forces = raw["forces"] if control.design_forces == "scenario" else {"gravity": "point-mass"}
+    return scenario_from_dict({**raw, "forces": forces, "deployment": deployment},
                               scenario.source)
 
 
@@ -50,7 +60,7 @@ class Flight:
 
     name: str
     run: ClosedLoopRun
-    problem: DeploymentProblem
+    problem: DeploymentProblem  # the scenario's own: the bounds the flight is judged by
 
     @property
     def final_bounds_met(self) -> bool:
@@ -122,7 +132,10 @@ class ClosedLoopResult:
     def summary(self) -> dict[str, Any]:
         control = self.design.problem.scenario.control
         return {"law": control.law, "control_step_s": control.control_step_s,
-                "design_forces": control.design_forces, "instants": int(self.law.times_s.size),
+                "design_forces": control.design_forces,
+                "reference_bounds_share": control.reference_bounds_share,
+                "reference_margin_factor": control.reference_margin_factor,
+                "instants": int(self.law.times_s.size),
                 "design_t_f_s": self.design.solution.t_f_s,
                 "open_loop": self.open_loop.summary(), "closed_loop": self.closed_loop.summary()}
 
@@ -145,6 +158,7 @@ def fly_closed_loop(scenario: Scenario, progress: Callable[[str], None] | None =
     if design.status != "verified":
         raise DesignNotVerifiedError(f"no verified optimum to track: {design.message}")
     control, problem = scenario.control, design.problem
+    judged = DeploymentProblem.from_scenario(scenario)
     say(f"{scenario.name}: TVLQR gains along the optimum every {control.control_step_s:g} s")
     law = design_law(problem, design.profile, design.solution.t_f_s, control.control_step_s,
                      control.weights)
@@ -158,6 +172,6 @@ def fly_closed_loop(scenario: Scenario, progress: Callable[[str], None] | None =
     for name, feedback in (("open loop", False), ("closed loop", True)):
         say(f"{scenario.name}: flying the {name} on the scenario's own model")
         flights.append(Flight(name, fly(law, truth, start, problem, control.weights,
-                                        feedback=feedback), problem))
+                                        feedback=feedback), judged))
     return ClosedLoopResult(design, law, *flights)
 

@@ -435,7 +435,8 @@ def _build_control(raw: dict) -> Control:
     weights = TrackingWeights(**{field.name: raw[field.name]
                                  for field in dataclasses.fields(TrackingWeights)})
     return Control(raw["law"], raw["control_step_s"], weights, raw["design_forces"],
-                   raw["success_margin"])
+                   raw["success_margin"], raw["reference_bounds_share"],
+                   raw["reference_margin_factor"])
 
 
 def load_scenario(path: str | PathLike, overrides: Mapping | None = None) -> Scenario:

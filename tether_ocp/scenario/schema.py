@@ -261,6 +261,8 @@ _TABLES["control"] = _Table({
        for name, default in _WEIGHTS.items()},
     "design_forces": _Key(str, default="point-mass", check=_one_of(VALID_DESIGN_FORCES)),
     "success_margin": _Key(str, default="margin", check=_one_of(VALID_SUCCESS_MARGINS)),
+    "reference_bounds_share": _Key(float, default=0.5, check=_within(0.0, 1.0, lo_open=True)),
+    "reference_margin_factor": _Key(float, default=1.5, check=_within(1.0, math.inf)),
 }, data=True)
 
 _DIST_KEY = _Key(str, True, check=_one_of(VALID_DISTRIBUTIONS))

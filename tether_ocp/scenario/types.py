@@ -432,6 +432,11 @@ class Control:
     success_margin : str
         ``"margin"``: a flight succeeds with the tension at or above the margin
         throughout; ``"taut"``: above 0.
+    reference_bounds_share : float
+        The reference is designed to this share of the final libration bounds, in (0, 1],
+        so that a tracked flight ends inside them.
+    reference_margin_factor : float
+        The reference keeps this multiple of the tension margin, >= 1.
     """
 
     law: str
@@ -439,6 +444,8 @@ class Control:
     weights: TrackingWeights
     design_forces: str
     success_margin: str
+    reference_bounds_share: float
+    reference_margin_factor: float
 
 
 @dataclass(frozen=True)
