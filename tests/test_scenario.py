@@ -80,7 +80,7 @@ def test_all_shipped_scenarios_are_present():
     assert names >= PAPER_CASES_3_ORBITS | {
         "slack_retrograde_alphadot", "fig10_state_correction", "fig07_perturbed_baseline",
         "fig08_perturbed_fig5", "fig09_perturbed_900km", "deploy_10m", "deploy_10m_perturbed",
-        "retrieve_10m", "damp_libration_10m"}
+        "retrieve_10m", "damp_libration_10m", "deploy_10m_closed_loop"}
 
 
 @pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.stem)
@@ -95,7 +95,8 @@ def test_shipped_scenario_loads(path):
     assert sc.orbit.eccentricity == 0.0
     assert sc.orbit.inclination_rad == pytest.approx(math.radians(51.0))
     assert sc.orbit.epoch == datetime(2004, 8, 16)
-    assert sc.forces.gravity == ("GGM01C" if "perturbed" in path.stem else "point-mass")
+    every_force = "perturbed" in path.stem or path.stem.endswith("closed_loop")
+    assert sc.forces.gravity == ("GGM01C" if every_force else "point-mass")
     # the paper's cases run at the default; fig10 shows the correction against IDAS's drift
     expected = ("idas", 3e-13) if path.stem.startswith("fig10") else ("auto", 1e-14)
     assert (sc.propagation.integrator, sc.propagation.rtol) == expected

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import tether_ocp
-from tether_ocp.analysis.sweep import slack_interval
+from tether_ocp.analysis.sweep import binomial_interval
 from tether_ocp.analysis.uncertainty import draw
 
 FIG05 = tether_ocp.load_scenario(Path(__file__).parents[1] / "scenarios" / "fig05_beta20_alphadot.toml")
@@ -85,8 +85,8 @@ def test_the_draws_follow_their_distributions():
 def test_the_slack_probability_interval_is_clopper_pearsons():
     """Exact binomial limits: none of 10 slack, [0, 1 - 0.025^(1/10)]; 5 of 10,
     [0.187086, 0.812914] (published tables)."""
-    low, high = slack_interval(0, 10)
+    low, high = binomial_interval(0, 10)
     assert low == 0.0 and high == pytest.approx(1 - 0.025 ** 0.1, rel=1e-12)
-    low, high = slack_interval(5, 10)
+    low, high = binomial_interval(5, 10)
     assert (low, high) == pytest.approx((0.187086, 0.812914), abs=1e-6)
-    assert slack_interval(10, 10)[1] == 1.0
+    assert binomial_interval(10, 10)[1] == 1.0

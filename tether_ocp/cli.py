@@ -179,7 +179,9 @@ def _analysis_parsers(commands) -> list[argparse.ArgumentParser]:
     sweep = commands.add_parser(
         "sweep", help="Monte Carlo over the scenario's [uncertainty]",
         description="Propagate every sample of the scenario's [uncertainty] table; print the "
-                    "distribution of the minimum tension and the probability of slack.")
+                    "distribution of the minimum tension and the probability of slack. On a "
+                    "scenario with [deployment]: fly each sample open and closed loop "
+                    "([control]) and print each loop's probability of success.")
     sweep.add_argument("--workers", type=_positive_int, metavar="N",
                        help="local worker processes (default: every local core)")
     sweep.add_argument("--scheduler", metavar="tcp://HOST:PORT",
@@ -393,8 +395,12 @@ def _sweep(args: argparse.Namespace) -> int:
     if args.scheduler is not None and args.workers is not None:
         return _fail("--workers is for the local cores; a Dask cluster has its own workers")
     scenario = _load(args)
+    if scenario.deployment is not None and args.plot is not None:
+        return _fail("--plot: a deployment's closed-loop sweep has no plot; use --out")
     executor = (DaskExecutor(args.scheduler) if args.scheduler is not None
                 else LocalExecutor(args.workers))
+    if scenario.deployment is not None:
+        return _closed_loop_sweep(args, scenario, executor)
     try:
         result = run_sweep(scenario, out=args.out, executor=executor, progress=True)
     except KeyboardInterrupt:
@@ -416,6 +422,32 @@ def _sweep(args: argparse.Namespace) -> int:
         first = min(result.failed)
         print(f"tether-ocp: warning: {len(result.failed)} samples failed (tension_min_N nan), "
               f"e.g. sample {first}: {result.failed[first]}", file=sys.stderr)
+    print(json.dumps(summary))
+    return EXIT_OK
+
+
+def _closed_loop_sweep(args: argparse.Namespace, scenario, executor) -> int:
+    from tether_ocp.analysis.closed_loop_sweep import run_closed_loop_sweep
+    from tether_ocp.analysis.executors import DaskExecutor
+    from tether_ocp.analysis.sweep import CONFIDENCE
+    from tether_ocp.deployment.closed_loop import DesignNotVerifiedError
+
+    try:
+        result = run_closed_loop_sweep(scenario, executor=executor, progress=True)
+    except DesignNotVerifiedError as err:
+        return _fail(str(err))
+    finally:
+        if isinstance(executor, DaskExecutor):
+            executor.close()
+    _write(args.out, result.to_csv)
+    summary = result.summary()
+    level = round(100 * CONFIDENCE)
+    for loop in ("open", "closed"):
+        figures = summary[loop]
+        low, high = figures[f"success_probability_ci{level}"]
+        print(f"{loop} loop: success in {figures['successes']} of {summary['samples']} samples: "
+              f"probability {figures['success_probability']:.4g} [{low:.4g}, {high:.4g}] "
+              f"({level} %)", file=sys.stderr)
     print(json.dumps(summary))
     return EXIT_OK
 

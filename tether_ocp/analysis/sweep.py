@@ -171,7 +171,7 @@ class SweepResult:
         ok = np.isfinite(self.tension_min_N)
         slack = self.slack[ok]
         n, k = int(ok.sum()), int(slack.sum())
-        low, high = slack_interval(k, n)
+        low, high = binomial_interval(k, n)
         through = bool(np.any(np.isfinite(self.slack_total_s[ok])))
         return {
             "scenario": self.scenario, "samples": int(self.samples.size), "evaluated": n,
@@ -196,17 +196,17 @@ def _distribution(values: np.ndarray) -> dict[str, float] | None:
             **{f"p{round(100 * q):02d}": float(np.quantile(values, q)) for q in quantiles}}
 
 
-def slack_interval(slack: int, samples: int, confidence: float = CONFIDENCE
-                   ) -> tuple[float | None, float | None]:
-    """Clopper-Pearson interval of a binomial probability: ``slack`` of ``samples``."""
+def binomial_interval(hits: int, samples: int, confidence: float = CONFIDENCE
+                      ) -> tuple[float | None, float | None]:
+    """Clopper-Pearson interval of a binomial probability: ``hits`` of ``samples``."""
     from scipy.stats import beta as beta_distribution  # slow to import: only when needed
 
     if samples == 0:
         return None, None
     tail = 0.5 * (1.0 - confidence)
-    low = 0.0 if slack == 0 else float(beta_distribution.ppf(tail, slack, samples - slack + 1))
-    high = (1.0 if slack == samples
-            else float(beta_distribution.ppf(1.0 - tail, slack + 1, samples - slack)))
+    low = 0.0 if hits == 0 else float(beta_distribution.ppf(tail, hits, samples - hits + 1))
+    high = (1.0 if hits == samples
+            else float(beta_distribution.ppf(1.0 - tail, hits + 1, samples - hits)))
     return low, high
 
 

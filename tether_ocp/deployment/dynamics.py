@@ -131,10 +131,12 @@ class DeploymentDynamics:
         accels = np.asarray(accel_of(times_s, (out / np.asarray(scale)).T)).ravel()
         return out[:, :12], np.column_stack([out[:, 12:14], accels])
 
-    def initial_state(self, length_m: float, rate_m_s: float) -> np.ndarray:
-        """x0 (12,): the scenario's orbit and libration with |d| = L(0), relative rate L'(0)
+    def initial_state(self, length_m: float, rate_m_s: float,
+                      libration: tuple[float, float, float, float] | None = None) -> np.ndarray:
+        """x0 (12,): the scenario's orbit and libration (or the one given: alpha, beta in
+        rad, their rates in rad/s) with |d| = L(0), relative rate L'(0)
         (:func:`tether_ocp.simulation.initial_state`)."""
         p = self._p_values.copy()
         p[self._names.index(_NODE[0])] = length_m
         p[self._names.index(_NODE[1])] = rate_m_s
-        return initial_state(self._scenario, self.model, p)
+        return initial_state(self._scenario, self.model, p, libration)

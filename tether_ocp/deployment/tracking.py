@@ -122,15 +122,15 @@ class TrackingLaw:
         reference's jerk jumps there, so no step straddles one), the last t_f.
     reference : (N + 1, 15) the reference's scaled states there.
     gains : (N, 15) K_k, in jerk-limit units per scaled state.
-    cost_to_go : (N + 1, 15, 15) P_k.
     step : the design model's one-step map.
+    cost_to_go : (N + 1, 15, 15) P_k (None for a law rebuilt from its gains alone).
     """
 
     times_s: np.ndarray
     reference: np.ndarray
     gains: np.ndarray
-    cost_to_go: np.ndarray
     step: SpoolStep
+    cost_to_go: np.ndarray | None = None
 
 
 
@@ -191,7 +191,7 @@ def design_law(problem: DeploymentProblem, reference: KnotProfile, t_f_s: float,
         gains[k] = (gamma @ p @ phi) / (weights.r + gamma @ p @ gamma)
         p_k = running(k) + phi.T @ p @ (phi - np.outer(gamma, gains[k]))
         cost[k] = 0.5 * (p_k + p_k.T)
-    return TrackingLaw(times, reference_states, gains, cost, step)
+    return TrackingLaw(times, reference_states, gains, step, cost)
 
 
 @dataclass(frozen=True)

@@ -102,7 +102,8 @@ def propagate_profile(problem: DeploymentProblem, profile: KnotProfile, horizon_
         # at the [deployment] final length: a baseline's does not)
         raw = copy.deepcopy(problem.scenario.raw)
         raw["tether"] = {"profile": str(path)}
-        raw.pop("deployment", None)
+        for table in ("deployment", "uncertainty", "control"):  # a plain run of the knots
+            raw.pop(table, None)
         propagation = {key: value for key, value in raw["propagation"].items()
                        if key not in ("duration_orbits", "correction_interval_s")}
         raw["propagation"] = {**propagation, "duration_s": horizon_s,

@@ -21,7 +21,8 @@ from tether_ocp.integrators.registry import default_rtol, rtol_floor
 from tether_ocp.scenario.schema import BARE_KEY, BARE_WORD, error, fmt, parse_epoch, validate
 from tether_ocp.scenario.types import (DEPLOYMENT_HORIZON_ORBITS, MAX_APOGEE_RADIUS_M,
                                        MAX_AREA_TO_MASS_M2_KG, MAX_DURATION_S, MAX_OUTPUTS,
-                                       MAX_TETHER_FRACTION, MIN_DRAG_PERIGEE_KM, Control, Deployment,
+                                       MAX_TETHER_FRACTION, MIN_DRAG_PERIGEE_KM, RELEASE_VALUES,
+                                       Control, Deployment,
                                        Distribution, Forces, Libration, Orbit, Propagation,
                                        Satellites, Scenario, ScenarioError, Tether,
                                        TrackingWeights, Uncertainty)
@@ -338,7 +339,8 @@ def _check_domain(raw: dict, orbit: Orbit, forces: Forces, propagation: Propagat
             raise error(source, "orbit", "epoch_utc", raw["orbit"]["epoch_utc"], rule)
 
 
-def _build_uncertainty(raw: dict, libration: dict, source: str) -> Uncertainty | None:
+def _build_uncertainty(raw: dict, libration: dict, deployment: Deployment | None,
+                       source: str) -> Uncertainty | None:
     """The uncertainty model, or None for an absent (or empty) table."""
     if not raw:
         return None
@@ -350,6 +352,9 @@ def _build_uncertainty(raw: dict, libration: dict, source: str) -> Uncertainty |
                             f"one of {', '.join(libration)} as an inline table such as "
                             '{ dist = "normal", sd = 1.0 }')
     for key, table in named.items():
+        if key in RELEASE_VALUES and (deployment is None or deployment.manoeuvre != "deployment"):
+            raise error(source, "uncertainty", key, "{...}",
+                        "is an ejection error: it needs a [deployment] table that deploys")
         if table["dist"] == "uniform":
             if not table["low"] < table["high"]:
                 raise error(source, f"uncertainty.{key}", "high", table["high"],
@@ -425,7 +430,7 @@ def scenario_from_dict(data: Mapping, source: str = "<dict>") -> Scenario:
         propagation=propagation,
         source=source,
         raw=raw,
-        uncertainty=_build_uncertainty(raw["uncertainty"], lib, source),
+        uncertainty=_build_uncertainty(raw["uncertainty"], lib, deployment, source),
         deployment=deployment,
         control=_build_control(raw["control"]),
     )

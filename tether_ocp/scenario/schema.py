@@ -26,7 +26,7 @@ from tether_ocp.scenario.types import (MASS_RANGE_KG, MAX_RATE_RAD_S, MIN_TETHER
                                        VALID_ATMOSPHERES, VALID_BODIES, VALID_DISTRIBUTIONS,
                                        VALID_DESIGN_FORCES, VALID_GRAVITY, VALID_INTEGRATORS,
                                        VALID_LAWS, VALID_OBJECTIVES, VALID_SUCCESS_MARGINS,
-                                       TrackingWeights,
+                                       RELEASE_VALUES, TrackingWeights,
                                        VALID_ON_SLACK,
                                        VALID_STATE_CORRECTIONS, VALID_TETHER_MODELS,
                                        ScenarioError)
@@ -283,7 +283,8 @@ def _distribution_keys(source: str, table: str, value: Mapping) -> Mapping[str, 
 _TABLES["uncertainty"] = _Table({
     "samples": _Key(int, check=_positive),
     "seed": _Key(int, check=_non_negative),
-    **{key: _Key(dict, table=_distribution_keys) for key in _TABLES["libration"].keys},
+    **{key: _Key(dict, table=_distribution_keys) for key in (*_TABLES["libration"].keys,
+                                                             *RELEASE_VALUES)},
 }, data=True)
 
 

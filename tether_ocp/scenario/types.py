@@ -57,6 +57,10 @@ MAX_OUTPUTS = 1_000_000
 """Most outputs of a run: each holds ~2 kB of results while they are evaluated (2 GB)."""
 VALID_OBJECTIVES = ("min-time", "min-effort")
 VALID_LAWS = ("tvlqr",)
+RELEASE_VALUES = ("ejection_speed_m_s", "ejection_direction_deg")
+"""The deployment errors an [uncertainty] table may name besides the libration: the
+ejection speed (a normal about the [deployment] ejection speed) and the angle of the
+ejection off the tether line (a cone: the angle drawn, its azimuth uniform)."""
 VALID_DESIGN_FORCES = ("point-mass", "scenario")
 VALID_SUCCESS_MARGINS = ("margin", "taut")
 DEPLOYMENT_HORIZON_ORBITS = 3.0
@@ -307,7 +311,8 @@ class Uncertainty:
         Seed of the samples (sample k is drawn from the seed and k alone).
     distributions : dict
         Scenario key (``alpha_deg``, ``beta_deg``, ``alpha_dot_rad_s``,
-        ``beta_dot_rad_s``) -> :class:`Distribution`; the keys not named keep their value.
+        ``beta_dot_rad_s``, and for a deployment :data:`RELEASE_VALUES`) ->
+        :class:`Distribution`; the keys not named keep their value.
     """
 
     samples: int
