@@ -18,17 +18,11 @@ from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from typing import Any
 
+from tether_ocp.cores import local_cores
+
 
 class ExecutorError(RuntimeError):
     """The executor cannot start (no Dask, no scheduler at the address, bad worker count)."""
-
-
-def local_cores() -> int:
-    """The cores this process may run on."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not on Linux
-        return os.cpu_count() or 1
 
 
 class LocalExecutor:

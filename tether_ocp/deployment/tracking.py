@@ -36,6 +36,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from tether_ocp.cores import local_cores
 from tether_ocp.deployment.dynamics import DeploymentDynamics
 from tether_ocp.deployment.problem import DeploymentProblem
 from tether_ocp.dynamics.knots import KnotProfile
@@ -170,13 +171,14 @@ def design_law(problem: DeploymentProblem, reference: KnotProfile, t_f_s: float,
                                                 reference.evaluate(0.0)[2][0]]]) / step.scale
     reference_states = np.empty((count + 1, 15))
     reference_states[0] = z
-    transitions, inputs = np.empty((count, 15, 15)), np.empty((count, 15))
-    for k in range(count):
-        h = times[k + 1] - times[k]  # the map a closed loop flies, so no error stays zero
-        reference_states[k + 1] = step.map(reference_states[k], 0.0, times[k], h).full().ravel()
-        _, phi, gamma = step.jacobians(reference_states[k], 0.0, times[k], h)
-        transitions[k] = phi.full()
-        inputs[k] = gamma.full().ravel() * s.max_jerk_m_s3  # per jerk-limit unit
+    steps = np.diff(times)
+    for k in range(count):  # the map a closed loop flies, so that no error stays zero
+        reference_states[k + 1] = step.map(reference_states[k], 0.0, times[k],
+                                           steps[k]).full().ravel()
+    _, phi, gamma = step.jacobians.map(count, "thread", local_cores())(
+        reference_states[:-1].T, np.zeros(count), times[:-1], steps)
+    transitions = phi.full().reshape(15, count, 15).transpose(1, 0, 2)
+    inputs = gamma.full().T * s.max_jerk_m_s3  # per jerk-limit unit
     weight = np.diag(weight_diagonal(weights) / tracked_units(problem)**2)
 
     def running(k):
