@@ -25,12 +25,12 @@ from tether_ocp.analysis.executors import LocalExecutor
 from tether_ocp.analysis.sweep import CONFIDENCE, SweepError, binomial_interval
 from tether_ocp.analysis.uncertainty import draw, draw_release
 from tether_ocp.analysis.values import LIBRATION_VALUES, nominal_libration
-from tether_ocp.deployment.closed_loop import (DesignNotVerifiedError, Flight,
-                                               design_scenario)
+from tether_ocp.deployment.closed_loop import (Flight, design_scenario, tracking_law,
+                                               verified_design)
 from tether_ocp.deployment.dynamics import DeploymentDynamics
 from tether_ocp.deployment.problem import DeploymentProblem
-from tether_ocp.deployment.solve import DeploymentResult, optimize_deployment
-from tether_ocp.deployment.tracking import SpoolStep, TrackingLaw, design_law, fly
+from tether_ocp.deployment.solve import DeploymentResult
+from tether_ocp.deployment.tracking import SpoolStep, TrackingLaw, fly
 from tether_ocp.dynamics.knots import KnotProfile
 from tether_ocp.scenario import Scenario
 from tether_ocp.tables import write_csv
@@ -71,12 +71,8 @@ def prepare(scenario: Scenario, design: DeploymentResult | None = None,
     """
     if scenario.uncertainty is None:
         raise SweepError(f"{scenario.source}: no [uncertainty] table: nothing to sample")
-    if design is None:
-        design = optimize_deployment(design_scenario(scenario), progress=progress)
-        if design.status != "verified":
-            raise DesignNotVerifiedError(f"no verified optimum to track: {design.message}")
-    law = design_law(design.problem, design.profile, design.solution.t_f_s,
-                     scenario.control.control_step_s, scenario.control.weights)
+    design = design or verified_design(scenario, progress)
+    law = tracking_law(scenario, design)
     return ClosedLoopJob(scenario, design.profile.knots, law.times_s, law.reference, law.gains)
 
 
@@ -119,9 +115,9 @@ def evaluate_sample(job: ClosedLoopJob, index: int) -> dict[str, float]:
                        libration["alpha_dot_rad_s"] + sideways * math.cos(azimuth),
                        libration["beta_dot_rad_s"] + sideways * math.sin(azimuth))
     law = worker.law
-    start = np.concatenate([worker.truth_dynamics.initial_state(s.initial_length_m, rate,
-                                                                start_libration),
-                            [s.initial_length_m, rate, law.reference[0][14] * law.step.scale[14]]])
+    start = law.start(worker.truth_dynamics.initial_state(s.initial_length_m, rate,
+                                                          start_libration),
+                      s.initial_length_m, rate)
     row: dict[str, float] = {"sample": index, "ejection_speed_m_s": speed,
                              "ejection_direction_deg": math.degrees(cone), **libration}
     for loop in LOOPS:

@@ -144,6 +144,27 @@ class DesignNotVerifiedError(RuntimeError):
     """The design model's optimum was not verified: there is nothing to track."""
 
 
+def verified_design(scenario: Scenario, progress: Callable[[str], None] | None = None
+                    ) -> DeploymentResult:
+    """The scenario's optimum on :func:`design_scenario`, refined and verified.
+
+    Raises
+    ------
+    DesignNotVerifiedError : not found or not verified (its message says why).
+    """
+    design = optimize_deployment(design_scenario(scenario), progress=progress)
+    if design.status != "verified":
+        raise DesignNotVerifiedError(f"no verified optimum to track: {design.message}")
+    return design
+
+
+def tracking_law(scenario: Scenario, design: DeploymentResult) -> TrackingLaw:
+    """The [control] law along a design found on :func:`design_scenario` of the scenario."""
+    control = scenario.control
+    return design_law(design.problem, design.profile, design.solution.t_f_s,
+                      control.control_step_s, control.weights)
+
+
 def fly_closed_loop(scenario: Scenario, progress: Callable[[str], None] | None = None
                     ) -> ClosedLoopResult:
     """Design the scenario's optimum on the design model, derive the [control] law, and fly
@@ -154,20 +175,16 @@ def fly_closed_loop(scenario: Scenario, progress: Callable[[str], None] | None =
     DesignNotVerifiedError : the optimum was not found or not verified (its message says why).
     """
     say = progress or (lambda message: None)
-    design = optimize_deployment(design_scenario(scenario), progress=progress)
-    if design.status != "verified":
-        raise DesignNotVerifiedError(f"no verified optimum to track: {design.message}")
-    control, problem = scenario.control, design.problem
+    design = verified_design(scenario, progress)
+    problem, control = design.problem, scenario.control
     judged = DeploymentProblem.from_scenario(scenario)
     say(f"{scenario.name}: TVLQR gains along the optimum every {control.control_step_s:g} s")
-    law = design_law(problem, design.profile, design.solution.t_f_s, control.control_step_s,
-                     control.weights)
+    law = tracking_law(scenario, design)
     truth_dynamics = DeploymentDynamics(scenario)
     truth = SpoolStep(truth_dynamics, problem, design.profile)
     s = problem.settings
-    start = np.concatenate([truth_dynamics.initial_state(s.initial_length_m, s.initial_rate_m_s),
-                            [s.initial_length_m, s.initial_rate_m_s,
-                             law.reference[0][14] * law.step.scale[14]]])
+    start = law.start(truth_dynamics.initial_state(s.initial_length_m, s.initial_rate_m_s),
+                      s.initial_length_m, s.initial_rate_m_s)
     flights = []
     for name, feedback in (("open loop", False), ("closed loop", True)):
         say(f"{scenario.name}: flying the {name} on the scenario's own model")

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import casadi as ca
 import numpy as np
@@ -132,6 +133,19 @@ class TrackingLaw:
     gains: np.ndarray
     step: SpoolStep
     cost_to_go: np.ndarray | None = None
+
+    @cached_property
+    def reference_tracked(self) -> np.ndarray:
+        """(N + 1, 7) the tracked quantities of the reference at the instants (the
+        deviations of a flight are measured from them), evaluated once per law."""
+        return np.array([self.step.tracked(t, z)[0]
+                         for t, z in zip(self.times_s, self.reference)])
+
+    def start(self, x0: np.ndarray, length_m: float, rate_m_s: float) -> np.ndarray:
+        """(15,) a flight's start in SI units: the 12 states x0, L(0), L'(0) and the
+        reference's own L''(0) (the spool's command at release)."""
+        return np.concatenate([x0, [length_m, rate_m_s,
+                                    self.reference[0][14] * self.step.scale[14]]])
 
 
 
@@ -235,8 +249,7 @@ def fly(law: TrackingLaw, truth: SpoolStep, start: np.ndarray, problem: Deployme
     states, tracked = np.empty((count + 1, 15)), np.empty((count + 1, 7))
     tension = np.empty(count + 1)
     correction, saturated = np.zeros(count), np.zeros(count, dtype=bool)
-    reference_tracked = np.array([law.step.tracked(t, z_ref)[0]
-                                  for t, z_ref in zip(law.times_s, law.reference)])
+    reference_tracked = law.reference_tracked
     cost = 0.0
     for k in range(count + 1):
         states[k] = z * scale
