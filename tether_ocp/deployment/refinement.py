@@ -117,11 +117,6 @@ def residuals(nlp: CollocationNLP, solution: Solution) -> np.ndarray:
     return (scaled.max(axis=1) * np.repeat(h, tau.size)).reshape(h.size, -1).max(axis=1)
 
 
-def _interval_of(solution: Solution, times) -> np.ndarray:
-    mesh = solution.mesh_s
-    return np.clip(np.searchsorted(mesh, times, side="right") - 1, 0, mesh.size - 2)
-
-
 def lowest_tension(solution: Solution, verification: Verification) -> np.ndarray:
     """(N,) each interval's lowest re-simulated tension (its outputs and the continuous
     minimum), N."""
@@ -130,7 +125,7 @@ def lowest_tension(solution: Solution, verification: Verification) -> np.ndarray
     times = np.append(trajectory.t_s, minimum.t_s)
     values = np.append(trajectory.tension_N, minimum.tension_N)
     lowest = np.full(solution.mesh_s.size - 1, np.inf)
-    np.minimum.at(lowest, _interval_of(solution, times), values)
+    np.minimum.at(lowest, solution.interval_of(times), values)
     return lowest
 
 
@@ -145,7 +140,7 @@ def pieces(nlp: CollocationNLP, solution: Solution, residual: np.ndarray,
     if s.max_tension_N is not None:
         peak = verification.run.trajectory.tension_peak
         if peak.tension_N > s.max_tension_N * (1 + PATH_TOLERANCE):
-            dipping[_interval_of(solution, [peak.t_s])] = True
+            dipping[solution.interval_of([peak.t_s])] = True
     count[dipping] = MAX_PIECES
     return count.astype(int)
 

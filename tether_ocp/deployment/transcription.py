@@ -260,6 +260,11 @@ class Solution:
         """The profile as knots at the mesh points."""
         return KnotProfile(self.mesh_s, *self.profile)
 
+    def interval_of(self, times_s) -> np.ndarray:
+        """The mesh interval of each time (s): the last for t_f and after, the first before 0."""
+        mesh = self.mesh_s
+        return np.clip(np.searchsorted(mesh, times_s, side="right") - 1, 0, mesh.size - 2)
+
 
 class CollocationNLP:
     """The NLP of a manoeuvre on a mesh, ready for ``nlpsol``.
@@ -527,7 +532,7 @@ class CollocationNLP:
         times_s = np.asarray(times_s, dtype=float)
         deg = self.transcription.degree
         mesh = solution.mesh_s
-        interval = np.clip(np.searchsorted(mesh, times_s, side="right") - 1, 0, mesh.size - 2)
+        interval = solution.interval_of(times_s)
         h = np.diff(mesh)
         tau = (times_s - mesh[interval]) / h[interval]
         states = np.empty((times_s.size, 12))
