@@ -67,7 +67,7 @@ def main(argv=None) -> int:
     flights = {}
     for name in ("deploy_10m", "deploy_10m_perturbed"):
         truth = SpoolStep(DeploymentDynamics(tether_ocp.load_scenario(SCENARIOS / f"{name}.toml")),
-                          problem, profile)
+                          problem, profile, 1.0)
         flights[name], _ = _timed(lambda: fly(law, truth, start, problem), args.runs)
     results = {
         "machine": {"cpus": os.cpu_count(), "platform": platform.platform(),

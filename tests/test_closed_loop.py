@@ -6,11 +6,12 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import tether_ocp
 from tether_ocp.cli import EXIT_ERROR, main
-from tether_ocp.scenario.types import Control, TrackingWeights
+from tether_ocp.scenario.types import Control, MeasurementNoise, TrackingWeights
 
 SCENARIOS = Path(__file__).parents[1] / "scenarios"
 
@@ -22,7 +23,9 @@ def deploy_10m():
 
 def test_control_defaults(deploy_10m):
     assert deploy_10m.control == Control("tvlqr", 1.0, TrackingWeights(), "point-mass", "margin",
-                                         0.5, 1.5)
+                                         0.5, 1.5, MeasurementNoise())
+    noisy = deploy_10m.updated({"control": {"noise_length_m": 1e-3, "noise_tension_N": 1e-6}})
+    assert noisy.control.noise == MeasurementNoise(length_m=1e-3, tension_N=1e-6)
     tuned = deploy_10m.updated({"control": {"r": 10.0, "q_alpha": 4.0, "control_step_s": 0.5}})
     assert tuned.control.weights == TrackingWeights(r=10.0, q_alpha=4.0)
     assert tuned.control.control_step_s == 0.5
@@ -41,11 +44,33 @@ def test_control_defaults(deploy_10m):
                                       "(0, 1]"),
     ({"reference_margin_factor": 0.9}, "[control] reference_margin_factor = 0.9: must be >= 1"),
     ({"q_libration": 1.0}, "[control] q_libration"),
+    ({"noise_tension_N": -1e-6}, "[control] noise_tension_N = -1e-06: must be >= 0"),
 ])
 def test_bad_control_values_are_one_line_errors(deploy_10m, changes, message):
     with pytest.raises(tether_ocp.ScenarioError) as caught:
         deploy_10m.updated({"control": changes})
     assert message in str(caught.value) and "\n" not in str(caught.value)
+
+
+def test_the_sensors_add_their_noise_to_what_they_measure_and_nothing_else():
+    """Each measured state's noise has its key's standard deviation (20 000 draws: within
+    3 % of it), the orbit and the commanded L'' are seen exactly, and a seed repeats."""
+    from tether_ocp.deployment.measurement import Sensors
+
+    noise = MeasurementNoise(length_m=1e-3, length_rate_m_s=2e-4, tension_N=1e-6,
+                             baseline_m=0.02, baseline_rate_m_s=5e-4)
+    scale = np.linspace(1.0, 3.0, 15)
+    z = np.linspace(-1.0, 1.0, 15)
+    sensors = Sensors(noise, scale, np.random.SeedSequence(5))
+    draws = [sensors.measure(z, 3e-5) for _ in range(20_000)]
+    seen = np.array([d[0] for d in draws]) - z
+    tension = np.array([d[1] for d in draws]) - 3e-5
+    assert np.all(seen[:, :6] == 0) and np.all(seen[:, 14] == 0)
+    expected = np.array([0.02] * 3 + [5e-4] * 3 + [1e-3, 2e-4]) / scale[6:14]
+    np.testing.assert_allclose(seen[:, 6:14].std(axis=0), expected, rtol=0.03)
+    assert tension.std() == pytest.approx(1e-6, rel=0.03)
+    again = Sensors(noise, scale, np.random.SeedSequence(5)).measure(z, 3e-5)
+    np.testing.assert_array_equal(again[0], draws[0][0])
 
 
 def test_a_flight_file_needs_the_closed_loop(capsys, tmp_path):

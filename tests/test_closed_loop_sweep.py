@@ -80,6 +80,22 @@ def test_a_sample_starts_with_its_drawn_ejection(sweep_case):
     assert math.isfinite(nominal["closed_tension_min_N"])
 
 
+def test_measurement_noise_moves_the_closed_loop_alone_and_repeats(sweep_case):
+    """1 mm of length and 1 uN of tension noise: the open loop (which measures nothing)
+    flies as without it, the closed loop differently but within its bounds, and the same
+    sample draws the same noise."""
+    scenario, design = sweep_case
+    quiet = evaluate_sample(prepare(scenario, design), 0)
+    noisy_job = prepare(scenario.updated({"control": {"noise_length_m": 1e-3,
+                                                      "noise_tension_N": 1e-6}}), design)
+    noisy = evaluate_sample(noisy_job, 0)
+    assert evaluate_sample(noisy_job, 0) == noisy
+    assert all(noisy[c] == quiet[c] for c in COLUMNS if not c.startswith("closed_"))
+    assert noisy["closed_final_alpha_deg"] != quiet["closed_final_alpha_deg"]
+    assert noisy["closed_success"] == 1.0
+    assert abs(noisy["closed_final_alpha_deg"] - quiet["closed_final_alpha_deg"]) < 0.05
+
+
 def test_ejection_errors_need_a_deployment():
     with pytest.raises(tether_ocp.ScenarioError) as caught:
         tether_ocp.load_scenario(SCENARIOS / "fig03_baseline_400km.toml").updated(

@@ -8,7 +8,7 @@ The optimum and its TVLQR law are designed once, here
 one-step maps (the design model's and the truth's) once per process and flies its samples.
 Sample k is drawn from the seed and k alone (:mod:`.uncertainty`): its libration, its
 ejection speed and the ejection's angle off the tether line, whose along-track and
-cross-track parts over L0 add to alpha' and beta'.
+cross-track parts over L0 add to alpha' and beta', and its measurement noise.
 """
 
 from __future__ import annotations
@@ -23,11 +23,12 @@ import numpy as np
 
 from tether_ocp.analysis.executors import LocalExecutor
 from tether_ocp.analysis.sweep import CONFIDENCE, SweepError, binomial_interval
-from tether_ocp.analysis.uncertainty import draw, draw_release
+from tether_ocp.analysis.uncertainty import draw, draw_release, noise_seed
 from tether_ocp.analysis.values import LIBRATION_VALUES, nominal_libration
 from tether_ocp.deployment.closed_loop import (Flight, design_scenario, tracking_law,
                                                verified_design)
 from tether_ocp.deployment.dynamics import DeploymentDynamics
+from tether_ocp.deployment.measurement import Sensors
 from tether_ocp.deployment.problem import DeploymentProblem
 from tether_ocp.deployment.solve import DeploymentResult
 from tether_ocp.deployment.tracking import SpoolStep, TrackingLaw, fly
@@ -94,10 +95,11 @@ def _worker(job: ClosedLoopJob) -> _Worker:
     if key not in _WORKERS:
         profile = KnotProfile(*job.knots.T)
         design = DeploymentProblem.from_scenario(design_scenario(job.scenario))
-        step = SpoolStep(design.dynamics, design, profile)
+        step = SpoolStep(design.dynamics, design, profile, job.scenario.control.control_step_s)
         truth_dynamics = DeploymentDynamics(job.scenario)
         law = TrackingLaw(job.times_s, job.reference, job.gains, step)
-        _WORKERS[key] = _Worker(law, SpoolStep(truth_dynamics, design, profile),
+        _WORKERS[key] = _Worker(law, SpoolStep(truth_dynamics, design, profile,
+                                          job.scenario.control.control_step_s),
                                 truth_dynamics, design,
                                 DeploymentProblem.from_scenario(job.scenario))
     return _WORKERS[key]
@@ -121,9 +123,11 @@ def evaluate_sample(job: ClosedLoopJob, index: int) -> dict[str, float]:
     row: dict[str, float] = {"sample": index, "ejection_speed_m_s": speed,
                              "ejection_direction_deg": math.degrees(cone), **libration}
     for loop in LOOPS:
+        sensors = Sensors(scenario.control.noise, worker.truth.scale,
+                          noise_seed(scenario.uncertainty, index))
         try:
             run = fly(law, worker.truth, start, worker.design, scenario.control.weights,
-                      feedback=loop == "closed")
+                      feedback=loop == "closed", sensors=sensors)
         except RuntimeError:  # CVODES gave up: the flight is lost
             row.update({f"{loop}_{figure}": (0.0 if figure == "success" else math.nan)
                         for figure in FIGURES})

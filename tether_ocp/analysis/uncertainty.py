@@ -62,3 +62,9 @@ def draw_release(uncertainty: Uncertainty, speed_m_s: float, index: int
                                     spawn_key=(index, len(LIBRATION_VALUES) + len(RELEASE_VALUES)))
     azimuth = float(np.random.Generator(np.random.PCG64(stream)).uniform(0.0, 2 * np.pi))
     return values[0], abs(math.radians(values[1])), azimuth
+
+
+def noise_seed(uncertainty: Uncertainty, index: int) -> np.random.SeedSequence:
+    """The stream of sample ``index``'s measurement noise (after its release's draws)."""
+    return np.random.SeedSequence(
+        uncertainty.seed, spawn_key=(index, len(LIBRATION_VALUES) + len(RELEASE_VALUES) + 1))

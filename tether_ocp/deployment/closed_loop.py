@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from tether_ocp.deployment.dynamics import DeploymentDynamics
+from tether_ocp.deployment.measurement import Sensors
 from tether_ocp.deployment.problem import DeploymentProblem
 from tether_ocp.deployment.solve import DeploymentResult, optimize_deployment
 from tether_ocp.deployment.tracking import (ClosedLoopRun, SpoolStep, TrackingLaw,
@@ -37,6 +38,10 @@ FLIGHT_COLUMNS = ("t_s", "length_m", "length_rate_m_s", "length_accel_m_s2", "te
                   "correction_m_s3", "saturated")
 """The columns of a flight's CSV (the correction and its clipping are held over the step
 that starts at the row's time; the last row has none)."""
+
+
+NOISE_SEED = 0
+"""The seed of a single flight's measurement noise (a sweep's samples draw their own)."""
 
 
 def design_scenario(scenario: Scenario) -> Scenario:
@@ -181,14 +186,15 @@ def fly_closed_loop(scenario: Scenario, progress: Callable[[str], None] | None =
     say(f"{scenario.name}: TVLQR gains along the optimum every {control.control_step_s:g} s")
     law = tracking_law(scenario, design)
     truth_dynamics = DeploymentDynamics(scenario)
-    truth = SpoolStep(truth_dynamics, problem, design.profile)
+    truth = SpoolStep(truth_dynamics, problem, design.profile, control.control_step_s)
     s = problem.settings
     start = law.start(truth_dynamics.initial_state(s.initial_length_m, s.initial_rate_m_s),
                       s.initial_length_m, s.initial_rate_m_s)
     flights = []
     for name, feedback in (("open loop", False), ("closed loop", True)):
         say(f"{scenario.name}: flying the {name} on the scenario's own model")
+        sensors = Sensors(control.noise, truth.scale, np.random.SeedSequence(NOISE_SEED))
         flights.append(Flight(name, fly(law, truth, start, problem, control.weights,
-                                        feedback=feedback), judged))
+                                        feedback=feedback, sensors=sensors), judged))
     return ClosedLoopResult(design, law, *flights)
 

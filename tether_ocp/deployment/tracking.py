@@ -6,11 +6,14 @@ the measured state. The tracked state is z = (x, L, L', L''), the 12 states of
 :class:`~tether_ocp.deployment.dynamics.DeploymentDynamics` and the spool's three, scaled
 by the problem's state scale, the longest length, the rate and the acceleration limits.
 
-* **The one-step map** z_{k+1} = F(z_k, u_k, t_k) integrates the model over one step with
-  CVODES; the same map with another scenario's dynamics is the truth a closed loop flies.
+* **The one-step map** z_{k+1} = F(z_k, u_k, t_k) is classical fourth-order Runge-Kutta
+  (CasADi's ``rk`` integrator) over substeps of at most :data:`MAX_SUBSTEP_S`; the same map
+  with another scenario's dynamics is the truth a closed loop flies, compiled
+  (:func:`~tether_ocp.integrators.compiled.cached`) since a Monte Carlo takes it millions
+  of times.
 * **The linearisation** along the reference (the open loop: the optimum's jerk flown from
-  the design start) is F's exact Jacobians, Phi_k = dF/dz and Gamma_k = dF/du, from
-  CVODES's forward sensitivities: the discrete model of the sampled controller, with no
+  the design start) is F's exact Jacobians, Phi_k = dF/dz and Gamma_k = dF/du, by
+  algorithmic differentiation: the discrete model of the sampled controller, with no
   approximation of the hold.
 * **The gains** minimise sum_k (y_k' W y_k + r (u_k / j_max)^2) + q_final y_N' W y_N, with
   y the tracked quantities' deviations from the reference over their units (Bryson's
@@ -20,12 +23,12 @@ by the problem's state scale, the longest length, the rate and the acceleration 
   P_k = Q_k + Phi_k' P_{k+1} (Phi_k - Gamma_k K_k), K_k = (R + Gamma_k' P_{k+1} Gamma_k)^-1
   Gamma_k' P_{k+1} Phi_k, Q_k = C_k' W C_k, gives u_k = -K_k (z_k - z_ref,k).
 * **Saturation.** The command is clipped to the jerk limit, and further so that L'' ends
-  the step within the acceleration limit, below the L'' at which the design model's
-  tension falls to the margin (eq 19 is affine in L''), and L' within the rate limit
-  (with the step's L'' held), in that order of precedence.
+  the step within the acceleration limit, below the L'' at which the measured tension
+  would fall to the margin (eq 19 is affine in L'', its slope the design model's), and L'
+  within the rate limit (with the step's L'' held), in that order of precedence.
 
-The orbit is known (GPS), so the feedback uses the full state; noise and an estimator
-come with the measured quantities.
+The feedback sees the state through the sensors (:mod:`.measurement`): without noise, the
+whole state.
 """
 
 from __future__ import annotations
@@ -39,15 +42,21 @@ import numpy as np
 
 from tether_ocp.cores import local_cores
 from tether_ocp.deployment.dynamics import DeploymentDynamics
+from tether_ocp.deployment.measurement import Sensors
 from tether_ocp.deployment.problem import DeploymentProblem
 from tether_ocp.dynamics.knots import KnotProfile
+from tether_ocp.integrators.compiled import cached
 from tether_ocp.scenario import TrackingWeights
 
 LENGTH_UNIT_SHARE = 0.01
 """The length deviation's unit in the tracking cost: this share of the longest length."""
 
-CVODES_TOLERANCE = 1e-10
-"""CVODES's relative and absolute tolerance on the scaled states of one step."""
+MAX_SUBSTEP_S = 1.0
+"""The longest Runge-Kutta substep, s. On deploy_10m with every force, a step of 1 s
+differs from two steps of DOP853's eighth-order formula by at most 2.5e-10 of the scaled
+state (at release, where L/L' is 10 s, and at the end) and by 1e-15 elsewhere; CVODES
+restarted on each step at a tolerance of 1e-10 is 1e-9 off on every step, at 16 times the
+cost."""
 
 
 class SpoolStep:
@@ -58,45 +67,66 @@ class SpoolStep:
     dynamics : the model (design or truth).
     problem : the statement: its scales and limits.
     reference : the optimal knots, whose jerk is commanded under the correction.
+    control_step_s : the longest step the map is taken over, s: it sets the substeps.
 
     Attributes
     ----------
     scale : (15,) the units of z: the state scale, longest length, rate and acceleration limits.
+    substeps : the Runge-Kutta substeps of every step.
     """
 
     def __init__(self, dynamics: DeploymentDynamics, problem: DeploymentProblem,
-                 reference: KnotProfile):
+                 reference: KnotProfile, control_step_s: float):
         s = problem.settings
         self.scale = np.concatenate([problem.state_scale,
                                      [s.max_length_m, s.max_rate_m_s, s.max_accel_m_s2]])
+        self.substeps = max(1, math.ceil(control_step_s / MAX_SUBSTEP_S - 1e-9))
         z, tau = ca.SX.sym("z", 15), ca.SX.sym("tau")
         u, t0, h, t = ca.SX.sym("u"), ca.SX.sym("t0"), ca.SX.sym("h"), ca.SX.sym("t")
         scale = ca.DM(self.scale)
         z_si = z * scale
         xdot, tension, libration = dynamics.function(t, z_si[:12], z_si[12:15])
-        jerk_ref = ca.jacobian(reference.symbolic(t)[2], t)
+        jerk_ref = reference.jerk(t, t0 + 0.5 * h)  # the step's own piece (it ends on knots)
         ode = h * ca.substitute(ca.vertcat(xdot, z_si[13], z_si[14], jerk_ref + u) / scale,
                                 t, t0 + h * tau)  # tau in [0, 1] over a step of h s
-        options = {"reltol": CVODES_TOLERANCE, "abstol": CVODES_TOLERANCE,
-                   "max_num_steps": 100_000}
-        integrator = ca.integrator("spool_step", "cvodes",
+        integrator = ca.integrator("spool_step", "rk",
                                    {"x": z, "p": ca.vertcat(u, t0, h), "t": tau, "ode": ode},
-                                   0.0, 1.0, options)
-        z0, correction = ca.MX.sym("z0", 15), ca.MX.sym("u")
-        start, length = ca.MX.sym("t0"), ca.MX.sym("h")
-        z1 = integrator(x0=z0, p=ca.vertcat(correction, start, length))["xf"]
-        self.map = ca.Function("step", [z0, correction, start, length], [z1])
+                                   0.0, 1.0, {"number_of_finite_elements": self.substeps,
+                                              "simplify": True})
+        z1 = integrator.expand()(x0=z, p=ca.vertcat(u, t0, h))["xf"]
+        self.map = ca.Function("step", [z, u, t0, h], [z1])
         """(z_k, u, t_k, h) -> z_{k+1}: scaled states, the jerk correction (m/s^3) held over
         the step from t_k (s) of h (s)."""
-        self.jacobians = ca.Function("step_jacobians", [z0, correction, start, length],
-                                     [z1, ca.jacobian(z1, z0), ca.jacobian(z1, correction)])
+        self.jacobians = ca.Function("step_jacobians", [z, u, t0, h],
+                                     [z1, ca.jacobian(z1, z), ca.jacobian(z1, u)])
         tracked = ca.vertcat(libration, z_si[12:15])
         self._outputs = ca.Function("tracked", [t, z], [tracked, tension])
-        margin = problem.settings.tension_margin_N
-        self._taut = ca.Function("taut_accel", [t, z], [dynamics.acceleration_for_tension(
-            t, z_si[:12], z_si[12], z_si[13], margin)])
+        margin, measured = problem.settings.tension_margin_N, ca.SX.sym("tension")
+        length_for = [dynamics.acceleration_for_tension(t, z_si[:12], z_si[12], z_si[13], level)
+                      for level in (margin, measured)]
+        self._taut = ca.Function("taut_accel", [t, z, measured],
+                                 [z_si[14] + length_for[0] - length_for[1]])
         self._tracked_jacobian = ca.Function("tracked_jacobian", [t, z],
                                              [ca.jacobian(tracked, z)])
+        self._advance_symbols = ([z, u, t0, h], [z1, *self._outputs(t0 + h, z1)])
+
+    @cached_property
+    def _advance(self) -> ca.Function:
+        """The map and the next state's outputs as one compiled Function (built on the
+        first flight: a law's design needs only the map and its Jacobians)."""
+        inputs, outputs = self._advance_symbols
+        names = (["z", "u", "t0", "h"], ["z_next", "tracked", "tension"])
+        key = ca.Function("spool_advance", inputs, outputs, *names).serialize()
+        return cached("spool_advance", key, lambda jit: ca.Function(
+            "spool_advance", inputs, outputs, *names, jit))[0]
+
+    def advance(self, z: np.ndarray, u: float, t_s: float, step_s: float
+                ) -> tuple[np.ndarray, np.ndarray, float]:
+        """One step of the map from a scaled state at t_s (s) over step_s (s) with the
+        correction u (m/s^3), compiled: the next state, its tracked quantities and tension
+        (:meth:`tracked`)."""
+        z_next, tracked, tension = self._advance(z, u, t_s, step_s)
+        return z_next.full().ravel(), tracked.full().ravel(), float(tension)
 
     def tracked(self, t_s: float, z: np.ndarray) -> tuple[np.ndarray, float]:
         """(alpha, beta, alpha', beta' in rad and rad/s, L, L', L'' in SI) and the tension (N)
@@ -104,10 +134,11 @@ class SpoolStep:
         values, tension = self._outputs(t_s, z)
         return values.full().ravel(), float(tension)
 
-    def taut_accel(self, t_s: float, z: np.ndarray) -> float:
-        """The L'' (m/s^2) at which this model's tether carries the tension margin, at a
-        scaled state: any larger L'' lowers the tension below it."""
-        return float(self._taut(t_s, z))
+    def taut_accel(self, t_s: float, z: np.ndarray, tension_N: float) -> float:
+        """The L'' (m/s^2) at which the tether would carry the tension margin, given the
+        tension (N) it carries at a scaled state (the slope dT/dL'' this model's): any
+        larger L'' lowers the tension below the margin."""
+        return float(self._taut(t_s, z, tension_N))
 
     def tracked_jacobian(self, t_s: float, z: np.ndarray) -> np.ndarray:
         """(7, 15) d(tracked quantities)/dz at a scaled state."""
@@ -174,7 +205,7 @@ def design_law(problem: DeploymentProblem, reference: KnotProfile, t_f_s: float,
     """
     if not control_step_s > 0:
         raise ValueError(f"control_step_s = {control_step_s}: must be > 0")
-    step = SpoolStep(problem.dynamics, problem, reference)
+    step = SpoolStep(problem.dynamics, problem, reference, control_step_s)
     grid = np.append(np.arange(0.0, t_f_s, control_step_s), t_f_s)
     times = np.unique(np.concatenate([grid, reference.knots[:, 0]]).clip(0.0, t_f_s))
     times = times[np.concatenate([[True], np.diff(times) > 1e-6 * control_step_s])]
@@ -236,10 +267,11 @@ class ClosedLoopRun:
 
 def fly(law: TrackingLaw, truth: SpoolStep, start: np.ndarray, problem: DeploymentProblem,
         weights: TrackingWeights = TrackingWeights(), *, feedback: bool = True,
-        saturate: bool = True) -> ClosedLoopRun:
+        saturate: bool = True, sensors: Sensors | None = None) -> ClosedLoopRun:
     """Fly the truth's one-step map from ``start`` (15, SI) under the law: u_k = -K_k
-    (z_k - z_ref,k), clipped to the limits (module docstring) if ``saturate``; with
-    ``feedback`` False the open loop: the optimum's jerk program, uncorrected (u = 0).""" 
+    (z_k - z_ref,k) with z_k as the sensors measure it (the truth without them), clipped to
+    the limits (module docstring) if ``saturate``; with ``feedback`` False the open loop:
+    the optimum's jerk program, uncorrected (u = 0)."""
     s = problem.settings
     count = law.gains.shape[0]
     scale = truth.scale
@@ -251,9 +283,9 @@ def fly(law: TrackingLaw, truth: SpoolStep, start: np.ndarray, problem: Deployme
     correction, saturated = np.zeros(count), np.zeros(count, dtype=bool)
     reference_tracked = law.reference_tracked
     cost = 0.0
+    tracked[0], tension[0] = truth.tracked(law.times_s[0], z)
     for k in range(count + 1):
         states[k] = z * scale
-        tracked[k], tension[k] = truth.tracked(law.times_s[k], z)
         deviation = tracked[k] - reference_tracked[k]
         cost += (weights.q_final if k == count else 1.0) * float(deviation**2 @ weight)
         if k == count:
@@ -261,17 +293,19 @@ def fly(law: TrackingLaw, truth: SpoolStep, start: np.ndarray, problem: Deployme
         step = law.times_s[k + 1] - law.times_s[k]
         u = 0.0
         if feedback:
-            u = -float(law.gains[k] @ (z - law.reference[k])) * s.max_jerk_m_s3
+            seen, tension_seen = (sensors.measure(z, tension[k]) if sensors
+                                  else (z, tension[k]))
+            u = -float(law.gains[k] @ (seen - law.reference[k])) * s.max_jerk_m_s3
             if saturate:
-                clipped = _within_limits(u, states[k][13], states[k][14], problem, step,
+                taut = law.step.taut_accel(law.times_s[k], seen, tension_seen)
+                clipped = _within_limits(u, seen[13] * scale[13], states[k][14], problem, step,
                                          (law.reference[k + 1][14] - law.reference[k][14])
                                          * scale[14] / step,
-                                         max(law.step.taut_accel(law.times_s[k], z),
-                                             law.reference[k + 1][14] * scale[14]))
+                                         max(taut, law.reference[k + 1][14] * scale[14]))
                 saturated[k], u = clipped != u, clipped
         correction[k] = u
         cost += weights.r * (u / s.max_jerk_m_s3)**2
-        z = truth.map(z, u, law.times_s[k], step).full().ravel()
+        z, tracked[k + 1], tension[k + 1] = truth.advance(z, u, law.times_s[k], step)
     return ClosedLoopRun(law.times_s, states, tracked, tension, correction, saturated, cost)
 
 
@@ -279,7 +313,7 @@ def _within_limits(u: float, rate: float, accel: float, problem: DeploymentProbl
                    step_s: float, jerk_ref: float, taut_accel: float) -> float:
     """The correction u (m/s^3) clipped so that the jerk stays within its limit, then, as
     far as that allows, L'' ends the step within its limit, then below ``taut_accel`` (the
-    design model's L'' that keeps the tension margin, or the reference's own where that
+    L'' that keeps the measured tension at the margin, or the reference's own where that
     rides the margin), then L' within its limit: each
     later limit only narrows what the earlier ones leave, and when it cannot be met the
     nearest value that keeps the earlier ones is taken."""

@@ -118,10 +118,11 @@ class KnotProfile:
         continuous as L becomes constant after it."""
         return bool(self._knots[-1, 2] == 0.0 and self._knots[-1, 3] == 0.0)
 
-    def length(self, t: ca.SX, p: Mapping[str, ca.SX]) -> ca.SX:
-        """L(t), m, from the knot parameters in p: the piece containing t is picked by
-        comparisons (exactly: each ``if_else`` adds a zero), so its derivatives in t are
-        the piece's own."""
+    def length(self, t: ca.SX, p: Mapping[str, ca.SX], within: ca.SX | None = None) -> ca.SX:
+        """L(t), m, from the knot parameters in p: the piece containing t (or the time
+        ``within``, s) is picked by comparisons (exactly: each ``if_else`` adds a zero), so
+        its derivatives in t are the piece's own."""
+        within = t if within is None else within
         t0, length, rate, accel = ([p[_knot_name(k, column)] for k in range(len(self._knots))]
                                    for column in PROFILE_COLUMNS)
         pieces = [quintic_coefficients(t0[k], t0[k + 1], length[k], length[k + 1], rate[k],
@@ -135,8 +136,8 @@ class KnotProfile:
         def selected(values):
             value = ca.SX(values[0])
             for k in range(1, len(values) - 1):
-                value = ca.if_else(t >= t0[k], values[k], value)
-            return ca.if_else(t > t0[-1], values[-1], value)  # the last knot ends a piece
+                value = ca.if_else(within >= t0[k], values[k], value)
+            return ca.if_else(within > t0[-1], values[-1], value)  # the last knot ends a piece
 
         s = (t - selected(starts)) * selected(inverse_steps)
         result = selected([piece[5] for piece in coefficients])
@@ -147,6 +148,12 @@ class KnotProfile:
     def symbolic(self, t: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
         """L (m), L' (m/s), L'' (m/s^2) at a symbolic time t (s), knots as numbers."""
         return tuple(self._function(t))
+
+    def jerk(self, t: ca.SX, within: ca.SX) -> ca.SX:
+        """The jerk (m/s^3) at a symbolic time t (s) of the piece that holds the time
+        ``within`` (s): a step that ends on a knot takes its own piece's jerk to its end."""
+        length = self.length(t, {par.name: par.nominal for par in self.parameters}, within)
+        return ca.jacobian(ca.jacobian(ca.jacobian(length, t), t), t)
 
     def evaluate(self, t_s) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """L (m), L' (m/s), L'' (m/s^2) at the times t_s (s), from the symbolic profile."""

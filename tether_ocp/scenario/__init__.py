@@ -16,14 +16,15 @@ from tether_ocp.scenario.build import load_scenario, parse_override, scenario_fr
 from tether_ocp.scenario.types import (VALID_ATMOSPHERES, VALID_BODIES, VALID_GRAVITY,
                                        VALID_INTEGRATORS, VALID_ON_SLACK,
                                        VALID_STATE_CORRECTIONS, Control, Deployment,
-                                       Distribution, Forces, Scenario, ScenarioError,
-                                       TrackingWeights, Uncertainty)
+                                       Distribution, Forces, MeasurementNoise, Scenario,
+                                       ScenarioError, TrackingWeights, Uncertainty)
 
 __all__ = [
     "Control",
     "Deployment",
     "Distribution",
     "Forces",
+    "MeasurementNoise",
     "Scenario",
     "ScenarioError",
     "TrackingWeights",

@@ -25,7 +25,7 @@ from tether_ocp.scenario.types import (DEPLOYMENT_HORIZON_ORBITS, MAX_APOGEE_RAD
                                        Control, Deployment,
                                        Distribution, Forces, Libration, Orbit, Propagation,
                                        Satellites, Scenario, ScenarioError, Tether,
-                                       TrackingWeights, Uncertainty)
+                                       MeasurementNoise, TrackingWeights, Uncertainty)
 
 def _build_orbit(raw: dict, source: str) -> Orbit:
     if "altitude_km" in raw:
@@ -441,7 +441,9 @@ def _build_control(raw: dict) -> Control:
                                  for field in dataclasses.fields(TrackingWeights)})
     return Control(raw["law"], raw["control_step_s"], weights, raw["design_forces"],
                    raw["success_margin"], raw["reference_bounds_share"],
-                   raw["reference_margin_factor"])
+                   raw["reference_margin_factor"],
+                   MeasurementNoise(**{name: raw[f"noise_{name}"]
+                                       for name in MeasurementNoise.names()}))
 
 
 def load_scenario(path: str | PathLike, overrides: Mapping | None = None) -> Scenario:

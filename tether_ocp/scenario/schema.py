@@ -26,7 +26,7 @@ from tether_ocp.scenario.types import (MASS_RANGE_KG, MAX_RATE_RAD_S, MIN_TETHER
                                        VALID_ATMOSPHERES, VALID_BODIES, VALID_DISTRIBUTIONS,
                                        VALID_DESIGN_FORCES, VALID_GRAVITY, VALID_INTEGRATORS,
                                        VALID_LAWS, VALID_OBJECTIVES, VALID_SUCCESS_MARGINS,
-                                       RELEASE_VALUES, TrackingWeights,
+                                       RELEASE_VALUES, MeasurementNoise, TrackingWeights,
                                        VALID_ON_SLACK,
                                        VALID_STATE_CORRECTIONS, VALID_TETHER_MODELS,
                                        ScenarioError)
@@ -263,6 +263,8 @@ _TABLES["control"] = _Table({
     "success_margin": _Key(str, default="margin", check=_one_of(VALID_SUCCESS_MARGINS)),
     "reference_bounds_share": _Key(float, default=0.5, check=_within(0.0, 1.0, lo_open=True)),
     "reference_margin_factor": _Key(float, default=1.5, check=_within(1.0, math.inf)),
+    **{f"noise_{name}": _Key(float, default=0.0, check=_non_negative)
+       for name in MeasurementNoise.names()},
 }, data=True)
 
 _DIST_KEY = _Key(str, True, check=_one_of(VALID_DISTRIBUTIONS))

@@ -4,8 +4,9 @@ model and its data serve (the limits the validation enforces)."""
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from datetime import datetime
 
@@ -380,6 +381,15 @@ class Deployment:
         return "retrieval" if self.final_length_m < self.initial_length_m else "damping"
 
 
+def _require_non_negative(values: object, names: Sequence[str], prefix: str = "") -> None:
+    """Raise ValueError naming the first of the attributes ``names`` that is not a finite
+    number >= 0 (as the key ``prefix + name``)."""
+    for name in names:
+        value = getattr(values, name)
+        if not (math.isfinite(value) and value >= 0):
+            raise ValueError(f"{prefix}{name} = {value}: must be a finite number >= 0")
+
+
 @dataclass(frozen=True)
 class TrackingWeights:
     """The weights of the tracking cost, each on a deviation over its unit, squared
@@ -409,13 +419,40 @@ class TrackingWeights:
     q_final: float = 100.0
 
     def __post_init__(self):
-        for name in ("q_alpha", "q_beta", "q_alpha_dot", "q_beta_dot", "q_length", "q_rate",
-                     "q_accel", "q_final"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0):
-                raise ValueError(f"{name} = {value}: must be a finite number >= 0")
+        _require_non_negative(self, ("q_alpha", "q_beta", "q_alpha_dot", "q_beta_dot",
+                                     "q_length", "q_rate", "q_accel", "q_final"))
         if not (math.isfinite(self.r) and self.r > 0):
             raise ValueError(f"r = {self.r}: must be a finite number > 0")
+
+
+@dataclass(frozen=True)
+class MeasurementNoise:
+    """White noise on what the closed loop measures (standard deviations, >= 0; 0 is none).
+
+    Parameters
+    ----------
+    length_m, length_rate_m_s : float
+        The spool's length and length rate.
+    tension_N : float
+        The deployer's tension sensor.
+    baseline_m, baseline_rate_m_s : float
+        Each axis of the relative position and velocity of the two satellites, as a GPS
+        baseline gives them (from which the libration angles and rates follow).
+    """
+
+    length_m: float = 0.0
+    length_rate_m_s: float = 0.0
+    tension_N: float = 0.0
+    baseline_m: float = 0.0
+    baseline_rate_m_s: float = 0.0
+
+    def __post_init__(self):
+        _require_non_negative(self, self.names(), "noise_")
+
+    @classmethod
+    def names(cls) -> tuple[str, ...]:
+        """The measured quantities, as the ``noise_*`` keys name them (after ``noise_``)."""
+        return tuple(item.name for item in dataclasses.fields(cls))
 
 
 @dataclass(frozen=True)
@@ -442,6 +479,8 @@ class Control:
         so that a tracked flight ends inside them.
     reference_margin_factor : float
         The reference keeps this multiple of the tension margin, >= 1.
+    noise : MeasurementNoise
+        The measurements' noise (the ``noise_*`` keys).
     """
 
     law: str
@@ -451,6 +490,7 @@ class Control:
     success_margin: str
     reference_bounds_share: float
     reference_margin_factor: float
+    noise: MeasurementNoise = MeasurementNoise()
 
 
 @dataclass(frozen=True)
