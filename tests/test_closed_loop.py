@@ -23,7 +23,7 @@ def deploy_10m():
 
 def test_control_defaults(deploy_10m):
     assert deploy_10m.control == Control("tvlqr", 1.0, TrackingWeights(), "point-mass", "margin",
-                                         0.5, 1.5, MeasurementNoise())
+                                         0.5, 1.5, MeasurementNoise(), 20.0)
     noisy = deploy_10m.updated({"control": {"noise_length_m": 1e-3, "noise_tension_N": 1e-6}})
     assert noisy.control.noise == MeasurementNoise(length_m=1e-3, tension_N=1e-6)
     tuned = deploy_10m.updated({"control": {"r": 10.0, "q_alpha": 4.0, "control_step_s": 0.5}})
@@ -45,6 +45,8 @@ def test_control_defaults(deploy_10m):
     ({"reference_margin_factor": 0.9}, "[control] reference_margin_factor = 0.9: must be >= 1"),
     ({"q_libration": 1.0}, "[control] q_libration"),
     ({"noise_tension_N": -1e-6}, "[control] noise_tension_N = -1e-06: must be >= 0"),
+    ({"law": "nmpc", "horizon_s": 0.5}, "[control] horizon_s = 0.5: must be at least "
+                                        "control_step_s (1.0 s)"),
 ])
 def test_bad_control_values_are_one_line_errors(deploy_10m, changes, message):
     with pytest.raises(tether_ocp.ScenarioError) as caught:
@@ -113,3 +115,20 @@ def test_the_closed_loop_succeeds_with_every_force_where_the_open_loop_fails(tmp
     assert status == 0
     header = flight.read_text().splitlines()[0]
     assert header.startswith("t_s,length_m,length_rate_m_s,length_accel_m_s2,tension_N")
+
+
+@pytest.mark.slow
+def test_the_predictive_law_flies_the_closed_loop_scenario(capsys):
+    """deploy_10m_closed_loop (every force, 1 mm and 1 uN of noise) with law = "nmpc": one
+    IPOPT re-solve per step, nearly none falling back to TVLQR, the flight within every
+    bound. The re-solve times are in the summary (reported, not asserted)."""
+    status = main(["deploy", str(SCENARIOS / "deploy_10m_closed_loop.toml"), "--closed-loop",
+                   "--set", "control.law=nmpc", "--summary"])
+    summary = json.loads(capsys.readouterr().out)
+    nmpc, closed = summary["nmpc"], summary["closed_loop"]
+    print(nmpc, closed)
+    assert status == 0 and summary["law"] == "nmpc" and nmpc["horizon_s"] == 20.0
+    assert nmpc["solves"] == summary["instants"] - 1
+    assert nmpc["fallbacks"] <= 0.01 * nmpc["solves"]
+    assert closed["success"] and closed["tension_min_N"] >= 2e-5
+    assert np.isfinite(nmpc["solve_mean_s"]) and isinstance(nmpc["real_time"], bool)

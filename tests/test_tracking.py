@@ -115,3 +115,40 @@ def test_the_closed_loop_absorbs_an_ejection_error_the_open_loop_cannot(factor):
     assert abs(math.degrees(closed.tracked[-1, 0] - nominal.tracked[-1, 0])) <= 0.03
     assert abs(closed.tracked[-1, 2]) <= s.final_rate_max_rad_s
     assert closed.tension_N.min() > 0.95 * s.tension_margin_N
+
+
+def test_unconstrained_the_predictive_law_is_the_tvlqr_law(coarse):
+    """Bellman's principle on the same discrete model: over a horizon closed by the Riccati
+    cost-to-go, with no limit binding (the margin relaxed, instants where the reference's
+    jerk, rate and acceleration stay below half their limits over the horizon), the first
+    re-optimised correction of a small alpha' error (1e-3 of the state scale) is the TVLQR
+    law's, to 1 % of the largest of them (IPOPT's tolerance and the nonlinear tracked
+    quantities make the rest)."""
+    from tether_ocp.deployment.predictive import PredictiveLaw
+    from tether_ocp.deployment.problem import DeploymentProblem
+
+    result, law = coarse
+    s = result.problem.settings
+    relaxed = DeploymentProblem.from_scenario(result.problem.scenario.updated(
+        {"deployment": {"tension_margin_N": 1e-9}}))
+    predictive = PredictiveLaw(law, relaxed, TrackingWeights(), 10 * CONTROL_STEP_S,
+                               CONTROL_STEP_S)
+    reference, steps = law.reference, predictive.steps
+    jerk = np.diff(reference[:, 14]) * law.step.scale[14] / np.diff(law.times_s)
+    direction = np.zeros(15)
+    direction[9:12] = np.cross(reference[0][6:9], [0.0, 0.0, 1.0])
+    direction /= np.linalg.norm(direction)
+    instants = [k for k in range(0, law.gains.shape[0] - steps, 60)
+                if np.all(np.abs(jerk[k:k + steps]) < 0.5 * s.max_jerk_m_s3)
+                and np.all(np.abs(reference[k:k + steps + 1, 13:15]) < 0.5)]
+    assert len(instants) >= 8
+    pairs = []
+    for k in instants:
+        seen = reference[k] + 1e-3 * direction
+        tension = law.step.tracked(law.times_s[k], seen)[1]
+        pairs.append([predictive.correction(k, seen, tension, s.max_jerk_m_s3),
+                      law.correction(k, seen, tension, s.max_jerk_m_s3)])
+    pairs = np.array(pairs)
+    assert predictive.record.fallbacks == 0 and len(predictive.record.times_s) == len(instants)
+    np.testing.assert_allclose(pairs[:, 0], pairs[:, 1], rtol=0,
+                               atol=1e-2 * np.abs(pairs[:, 1]).max())

@@ -523,8 +523,9 @@ def _closed_loop(args: argparse.Namespace) -> int:
     _write(args.out, result.design.to_csv)
     _write(args.flight, result.closed_loop.to_csv)
     print(result.design.message, file=sys.stderr)
-    for flight in (result.open_loop, result.closed_loop):
-        print(flight.message, file=sys.stderr)
+    for line in (result.open_loop.message, result.closed_loop.message, result.solve_message):
+        if line:
+            print(line, file=sys.stderr)
     if args.summary:
         print(json.dumps({"design": result.design.summary(), **result.summary()}))
     return EXIT_OK if result.closed_loop.success else EXIT_VIOLATED

@@ -25,10 +25,11 @@ from tether_ocp.analysis.executors import LocalExecutor
 from tether_ocp.analysis.sweep import CONFIDENCE, SweepError, binomial_interval
 from tether_ocp.analysis.uncertainty import draw, draw_release, noise_seed
 from tether_ocp.analysis.values import LIBRATION_VALUES, nominal_libration
-from tether_ocp.deployment.closed_loop import (Flight, design_scenario, tracking_law,
-                                               verified_design)
+from tether_ocp.deployment.closed_loop import (Flight, design_scenario, predictive_law,
+                                               tracking_law, verified_design)
 from tether_ocp.deployment.dynamics import DeploymentDynamics
 from tether_ocp.deployment.measurement import Sensors
+from tether_ocp.deployment.predictive import PredictiveLaw
 from tether_ocp.deployment.problem import DeploymentProblem
 from tether_ocp.deployment.solve import DeploymentResult
 from tether_ocp.deployment.tracking import SpoolStep, TrackingLaw, fly
@@ -58,6 +59,7 @@ class ClosedLoopJob:
     times_s: np.ndarray
     reference: np.ndarray
     gains: np.ndarray
+    cost_to_go: np.ndarray | None  # the receding-horizon law's terminal cost (law = "nmpc")
 
 
 def prepare(scenario: Scenario, design: DeploymentResult | None = None,
@@ -74,12 +76,14 @@ def prepare(scenario: Scenario, design: DeploymentResult | None = None,
         raise SweepError(f"{scenario.source}: no [uncertainty] table: nothing to sample")
     design = design or verified_design(scenario, progress)
     law = tracking_law(scenario, design)
-    return ClosedLoopJob(scenario, design.profile.knots, law.times_s, law.reference, law.gains)
+    return ClosedLoopJob(scenario, design.profile.knots, law.times_s, law.reference, law.gains,
+                         law.cost_to_go if scenario.control.law == "nmpc" else None)
 
 
 @dataclass(frozen=True)
 class _Worker:
     law: TrackingLaw
+    policy: PredictiveLaw | None
     truth: SpoolStep
     truth_dynamics: DeploymentDynamics
     design: DeploymentProblem
@@ -97,8 +101,8 @@ def _worker(job: ClosedLoopJob) -> _Worker:
         design = DeploymentProblem.from_scenario(design_scenario(job.scenario))
         step = SpoolStep(design.dynamics, design, profile, job.scenario.control.control_step_s)
         truth_dynamics = DeploymentDynamics(job.scenario)
-        law = TrackingLaw(job.times_s, job.reference, job.gains, step)
-        _WORKERS[key] = _Worker(law, SpoolStep(truth_dynamics, design, profile,
+        law = TrackingLaw(job.times_s, job.reference, job.gains, step, job.cost_to_go)
+        _WORKERS[key] = _Worker(law, predictive_law(job.scenario, law, design), SpoolStep(truth_dynamics, design, profile,
                                           job.scenario.control.control_step_s),
                                 truth_dynamics, design,
                                 DeploymentProblem.from_scenario(job.scenario))
@@ -127,7 +131,7 @@ def evaluate_sample(job: ClosedLoopJob, index: int) -> dict[str, float]:
                           noise_seed(scenario.uncertainty, index))
         try:
             run = fly(law, worker.truth, start, worker.design, scenario.control.weights,
-                      feedback=loop == "closed", sensors=sensors)
+                      feedback=loop == "closed", sensors=sensors, policy=worker.policy)
         except RuntimeError:  # CVODES gave up: the flight is lost
             row.update({f"{loop}_{figure}": (0.0 if figure == "success" else math.nan)
                         for figure in FIGURES})

@@ -26,6 +26,7 @@ import numpy as np
 
 from tether_ocp.deployment.dynamics import DeploymentDynamics
 from tether_ocp.deployment.measurement import Sensors
+from tether_ocp.deployment.predictive import PredictiveLaw, SolveRecord
 from tether_ocp.deployment.problem import DeploymentProblem
 from tether_ocp.deployment.solve import DeploymentResult, optimize_deployment
 from tether_ocp.deployment.tracking import (ClosedLoopRun, SpoolStep, TrackingLaw,
@@ -133,16 +134,43 @@ class ClosedLoopResult:
     law: TrackingLaw
     open_loop: Flight
     closed_loop: Flight
+    solves: SolveRecord | None = None  # the receding-horizon law's, with law = "nmpc"
 
     def summary(self) -> dict[str, Any]:
         control = self.design.problem.scenario.control
-        return {"law": control.law, "control_step_s": control.control_step_s,
+        nmpc = {}
+        if self.solves is not None:
+            nmpc = {"nmpc": {"horizon_s": control.horizon_s, **self.solves.summary(),
+                             "real_time": self.real_time}}
+        return {**nmpc, "law": control.law, "control_step_s": control.control_step_s,
                 "design_forces": control.design_forces,
                 "reference_bounds_share": control.reference_bounds_share,
                 "reference_margin_factor": control.reference_margin_factor,
                 "instants": int(self.law.times_s.size),
                 "design_t_f_s": self.design.solution.t_f_s,
                 "open_loop": self.open_loop.summary(), "closed_loop": self.closed_loop.summary()}
+
+
+    @property
+    def real_time(self) -> bool | None:
+        """Whether the receding-horizon law's mean re-solve took at most a control step
+        (None for the TVLQR law)."""
+        if self.solves is None:
+            return None
+        control = self.design.problem.scenario.control
+        return bool(self.solves.summary()["solve_mean_s"] <= control.control_step_s)
+
+    @property
+    def solve_message(self) -> str | None:
+        """One line on the receding-horizon law's re-solves (None for the TVLQR law)."""
+        if self.solves is None:
+            return None
+        figures = self.solves.summary()
+        step = self.design.problem.scenario.control.control_step_s
+        verdict = "within" if self.real_time else "over"
+        return (f"nmpc: {figures['solves']} IPOPT re-solves, {figures['solve_mean_s']:.3g} s "
+                f"on average ({verdict} the {step:g} s control step), at most "
+                f"{figures['solve_max_s']:.3g} s; {figures['fallbacks']} fell back to TVLQR")
 
 
 class DesignNotVerifiedError(RuntimeError):
@@ -170,6 +198,17 @@ def tracking_law(scenario: Scenario, design: DeploymentResult) -> TrackingLaw:
                       control.control_step_s, control.weights)
 
 
+def predictive_law(scenario: Scenario, law: TrackingLaw, problem: DeploymentProblem
+                   ) -> PredictiveLaw | None:
+    """The receding-horizon law around the TVLQR law if [control] law = "nmpc" (on the
+    design statement ``problem``), else None."""
+    control = scenario.control
+    if control.law != "nmpc":
+        return None
+    return PredictiveLaw(law, problem, control.weights, control.horizon_s,
+                         control.control_step_s)
+
+
 def fly_closed_loop(scenario: Scenario, progress: Callable[[str], None] | None = None
                     ) -> ClosedLoopResult:
     """Design the scenario's optimum on the design model, derive the [control] law, and fly
@@ -185,6 +224,7 @@ def fly_closed_loop(scenario: Scenario, progress: Callable[[str], None] | None =
     judged = DeploymentProblem.from_scenario(scenario)
     say(f"{scenario.name}: TVLQR gains along the optimum every {control.control_step_s:g} s")
     law = tracking_law(scenario, design)
+    policy = predictive_law(scenario, law, problem)
     truth_dynamics = DeploymentDynamics(scenario)
     truth = SpoolStep(truth_dynamics, problem, design.profile, control.control_step_s)
     s = problem.settings
@@ -195,6 +235,7 @@ def fly_closed_loop(scenario: Scenario, progress: Callable[[str], None] | None =
         say(f"{scenario.name}: flying the {name} on the scenario's own model")
         sensors = Sensors(control.noise, truth.scale, np.random.SeedSequence(NOISE_SEED))
         flights.append(Flight(name, fly(law, truth, start, problem, control.weights,
-                                        feedback=feedback, sensors=sensors), judged))
-    return ClosedLoopResult(design, law, *flights)
+                                        feedback=feedback, sensors=sensors, policy=policy),
+                              judged))
+    return ClosedLoopResult(design, law, *flights, policy.record if policy else None)
 

@@ -36,6 +36,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import cached_property
+from typing import Protocol
 
 import casadi as ca
 import numpy as np
@@ -100,7 +101,8 @@ class SpoolStep:
         self.jacobians = ca.Function("step_jacobians", [z, u, t0, h],
                                      [z1, ca.jacobian(z1, z), ca.jacobian(z1, u)])
         tracked = ca.vertcat(libration, z_si[12:15])
-        self._outputs = ca.Function("tracked", [t, z], [tracked, tension])
+        self.outputs = ca.Function("tracked", [t, z], [tracked, tension])
+        """(t, z) -> the tracked quantities and the tension (:meth:`tracked`), symbolic."""
         margin, measured = problem.settings.tension_margin_N, ca.SX.sym("tension")
         length_for = [dynamics.acceleration_for_tension(t, z_si[:12], z_si[12], z_si[13], level)
                       for level in (margin, measured)]
@@ -108,7 +110,7 @@ class SpoolStep:
                                  [z_si[14] + length_for[0] - length_for[1]])
         self._tracked_jacobian = ca.Function("tracked_jacobian", [t, z],
                                              [ca.jacobian(tracked, z)])
-        self._advance_symbols = ([z, u, t0, h], [z1, *self._outputs(t0 + h, z1)])
+        self._advance_symbols = ([z, u, t0, h], [z1, *self.outputs(t0 + h, z1)])
 
     @cached_property
     def _advance(self) -> ca.Function:
@@ -131,7 +133,7 @@ class SpoolStep:
     def tracked(self, t_s: float, z: np.ndarray) -> tuple[np.ndarray, float]:
         """(alpha, beta, alpha', beta' in rad and rad/s, L, L', L'' in SI) and the tension (N)
         of a scaled state at a time."""
-        values, tension = self._outputs(t_s, z)
+        values, tension = self.outputs(t_s, z)
         return values.full().ravel(), float(tension)
 
     def taut_accel(self, t_s: float, z: np.ndarray, tension_N: float) -> float:
@@ -143,6 +145,15 @@ class SpoolStep:
     def tracked_jacobian(self, t_s: float, z: np.ndarray) -> np.ndarray:
         """(7, 15) d(tracked quantities)/dz at a scaled state."""
         return self._tracked_jacobian(t_s, z).full()
+
+
+class CorrectionPolicy(Protocol):
+    """What chooses a step's jerk correction: a law (:class:`TrackingLaw`, or
+    :class:`~tether_ocp.deployment.predictive.PredictiveLaw` around one)."""
+
+    def correction(self, k: int, seen: np.ndarray, tension_seen_N: float,
+                   jerk_limit_m_s3: float) -> float:
+        ...
 
 
 @dataclass(frozen=True)
@@ -171,6 +182,12 @@ class TrackingLaw:
         deviations of a flight are measured from them), evaluated once per law."""
         return np.array([self.step.tracked(t, z)[0]
                          for t, z in zip(self.times_s, self.reference)])
+
+    def correction(self, k: int, seen: np.ndarray, tension_seen_N: float,
+                   jerk_limit_m_s3: float) -> float:
+        """The jerk correction (m/s^3) over step k from the measured scaled state,
+        -K_k (z_k - z_ref,k) (the tension is for laws that use it)."""
+        return -float(self.gains[k] @ (seen - self.reference[k])) * jerk_limit_m_s3
 
     def start(self, x0: np.ndarray, length_m: float, rate_m_s: float) -> np.ndarray:
         """(15,) a flight's start in SI units: the 12 states x0, L(0), L'(0) and the
@@ -267,11 +284,13 @@ class ClosedLoopRun:
 
 def fly(law: TrackingLaw, truth: SpoolStep, start: np.ndarray, problem: DeploymentProblem,
         weights: TrackingWeights = TrackingWeights(), *, feedback: bool = True,
-        saturate: bool = True, sensors: Sensors | None = None) -> ClosedLoopRun:
+        saturate: bool = True, sensors: Sensors | None = None,
+        policy: CorrectionPolicy | None = None) -> ClosedLoopRun:
     """Fly the truth's one-step map from ``start`` (15, SI) under the law: u_k = -K_k
-    (z_k - z_ref,k) with z_k as the sensors measure it (the truth without them), clipped to
-    the limits (module docstring) if ``saturate``; with ``feedback`` False the open loop:
-    the optimum's jerk program, uncorrected (u = 0)."""
+    (z_k - z_ref,k) with z_k as the sensors measure it (the truth without them), or the
+    correction of ``policy`` (a receding-horizon law around this one), clipped to the
+    limits (module docstring) if ``saturate``; with ``feedback`` False the open loop: the
+    optimum's jerk program, uncorrected (u = 0)."""
     s = problem.settings
     count = law.gains.shape[0]
     scale = truth.scale
@@ -295,7 +314,7 @@ def fly(law: TrackingLaw, truth: SpoolStep, start: np.ndarray, problem: Deployme
         if feedback:
             seen, tension_seen = (sensors.measure(z, tension[k]) if sensors
                                   else (z, tension[k]))
-            u = -float(law.gains[k] @ (seen - law.reference[k])) * s.max_jerk_m_s3
+            u = (policy or law).correction(k, seen, tension_seen, s.max_jerk_m_s3)
             if saturate:
                 taut = law.step.taut_accel(law.times_s[k], seen, tension_seen)
                 clipped = _within_limits(u, seen[13] * scale[13], states[k][14], problem, step,

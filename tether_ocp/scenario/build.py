@@ -432,18 +432,23 @@ def scenario_from_dict(data: Mapping, source: str = "<dict>") -> Scenario:
         raw=raw,
         uncertainty=_build_uncertainty(raw["uncertainty"], lib, deployment, source),
         deployment=deployment,
-        control=_build_control(raw["control"]),
+        control=_build_control(raw["control"], source),
     )
 
 
-def _build_control(raw: dict) -> Control:
+def _build_control(raw: dict, source: str) -> Control:
+    if raw["law"] == "nmpc" and raw["horizon_s"] < raw["control_step_s"]:
+        raise error(source, "control", "horizon_s", raw["horizon_s"],
+                    f"must be at least control_step_s ({fmt(raw['control_step_s'])} s): "
+                    "the horizon holds one step or more")
     weights = TrackingWeights(**{field.name: raw[field.name]
                                  for field in dataclasses.fields(TrackingWeights)})
     return Control(raw["law"], raw["control_step_s"], weights, raw["design_forces"],
                    raw["success_margin"], raw["reference_bounds_share"],
                    raw["reference_margin_factor"],
                    MeasurementNoise(**{name: raw[f"noise_{name}"]
-                                       for name in MeasurementNoise.names()}))
+                                       for name in MeasurementNoise.names()}),
+                   raw["horizon_s"])
 
 
 def load_scenario(path: str | PathLike, overrides: Mapping | None = None) -> Scenario:

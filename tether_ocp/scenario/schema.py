@@ -257,6 +257,7 @@ _WEIGHTS = {field.name: field.default for field in dataclasses.fields(TrackingWe
 _TABLES["control"] = _Table({
     "law": _Key(str, default="tvlqr", check=_one_of(VALID_LAWS)),
     "control_step_s": _Key(float, default=1.0, check=_positive),
+    "horizon_s": _Key(float, default=20.0, check=_positive),
     **{name: _Key(float, default=default, check=_positive if name == "r" else _non_negative)
        for name, default in _WEIGHTS.items()},
     "design_forces": _Key(str, default="point-mass", check=_one_of(VALID_DESIGN_FORCES)),

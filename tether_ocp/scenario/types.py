@@ -57,7 +57,7 @@ every one of their segments is evaluated at every step."""
 MAX_OUTPUTS = 1_000_000
 """Most outputs of a run: each holds ~2 kB of results while they are evaluated (2 GB)."""
 VALID_OBJECTIVES = ("min-time", "min-effort")
-VALID_LAWS = ("tvlqr",)
+VALID_LAWS = ("tvlqr", "nmpc")
 RELEASE_VALUES = ("ejection_speed_m_s", "ejection_direction_deg")
 """The deployment errors an [uncertainty] table may name besides the libration: the
 ejection speed (a normal about the [deployment] ejection speed) and the angle of the
@@ -463,7 +463,8 @@ class Control:
     Attributes
     ----------
     law : str
-        ``"tvlqr"``: time-varying LQR gains along the optimum.
+        ``"tvlqr"``: time-varying LQR gains along the optimum; ``"nmpc"``: the horizon's
+        corrections re-optimised by IPOPT at every step (:mod:`tether_ocp.deployment.predictive`).
     control_step_s : float
         The spool's command is updated this often, s.
     weights : TrackingWeights
@@ -481,6 +482,8 @@ class Control:
         The reference keeps this multiple of the tension margin, >= 1.
     noise : MeasurementNoise
         The measurements' noise (the ``noise_*`` keys).
+    horizon_s : float
+        The receding horizon of ``law = "nmpc"``, s (at least the control step).
     """
 
     law: str
@@ -491,6 +494,7 @@ class Control:
     reference_bounds_share: float
     reference_margin_factor: float
     noise: MeasurementNoise = MeasurementNoise()
+    horizon_s: float = 20.0
 
 
 @dataclass(frozen=True)
