@@ -693,6 +693,6 @@ def build_rhs(scenario) -> tuple[Callable, np.ndarray]:
     model = NumpyTetherModel(scenario)
     package = tether_ocp.build_model(scenario)
     p = package.params.values()
-    y0 = np.asarray(package.to_relative(tether_ocp.initial_state(scenario, package, p), p),
+    y0 = np.asarray(package.to_relative(0.0, tether_ocp.initial_state(scenario, package, p), p),
                     dtype=float).reshape(12)
     return model.rhs, y0

@@ -27,14 +27,14 @@ def _setup(scenario=FIG10):
 
 
 def _perturbed(model, p, x0, length_factor=1 + 1e-6, rate_offset=1e-7):
-    y = np.asarray(model.to_relative(x0, p)).ravel().copy()
+    y = np.asarray(model.to_relative(0.0, x0, p)).ravel().copy()
     y[6:9] *= length_factor
     y[9:12] += rate_offset
     return np.asarray(model.from_relative(y, p)).ravel()
 
 
 def _satellite_weights(metric, model, p, x):
-    s = np.asarray(model.to_satellites(x, p)).ravel()
+    s = np.asarray(model.to_satellites(0.0, x, p)).ravel()
     if metric == "mass":
         return np.repeat([p[0], p[0], p[1], p[1]], 3)
     return np.repeat([1 / np.dot(s[i:i + 3], s[i:i + 3]) for i in (0, 3, 6, 9)], 3)
@@ -49,8 +49,8 @@ def test_correction_satisfies_the_optimality_conditions(metric, layout):
     model, p, x0, scaling = _setup(scenario)
     x = _perturbed(model, p, x0)
     x_new, info = StateCorrection(model, metric, scaling)(x, 0.0, p)
-    ds = np.asarray(model.to_satellites(info.dx, p)).ravel()
-    y_new = np.asarray(model.to_relative(x_new, p)).ravel()
+    ds = np.asarray(model.to_satellites(0.0, info.dx, p)).ravel()
+    y_new = np.asarray(model.to_relative(0.0, x_new, p)).ravel()
     d, d_dot = y_new[6:9], y_new[9:12]
     grad_length = np.concatenate([-2 * d, np.zeros(3), 2 * d, np.zeros(3)])
     grad_rate = np.concatenate([-d_dot, -d, d_dot, d])
@@ -71,7 +71,7 @@ def test_mass_metric_keeps_the_centre_of_mass_and_paper_moves_it():
     shifts = {}
     for metric in ("mass", "paper"):
         _, info = StateCorrection(model, metric, scaling)(x, 0.0, p)
-        dy = np.asarray(model.to_relative(info.dx, p)).ravel()
+        dy = np.asarray(model.to_relative(0.0, info.dx, p)).ravel()
         shifts[metric] = (np.linalg.norm(dy[0:3]), np.linalg.norm(dy[3:6]),
                           np.linalg.norm(dy[6:9]))
     print("centre-of-mass shift (m, m/s) and tether change (m):", shifts)
@@ -81,7 +81,7 @@ def test_mass_metric_keeps_the_centre_of_mass_and_paper_moves_it():
 
 def test_non_convergence_is_a_clear_error():
     model, p, x0, scaling = _setup()
-    y = np.asarray(model.to_relative(x0, p)).ravel().copy()
+    y = np.asarray(model.to_relative(0.0, x0, p)).ravel().copy()
     y[6:9] *= 1e-9  # the tether collapsed to a point: no nearby state satisfies |d| = L
     x = np.asarray(model.from_relative(y, p)).ravel()
     with pytest.raises(CorrectionError, match=r"did not converge at t = 12\.000 s.*state = \["):
@@ -171,7 +171,7 @@ def test_derivative_through_the_corrected_propagation():
                                  (alpha, lib.beta_rad, lib.alpha_dot_rad_s, lib.beta_dot_rad_s))
     x = propagate_corrected(stepper.symbolic, correction.symbolic, x, p,
                             output_grid(120.0, 20.0))[-1]
-    d_final = ca.Function("d_final", [alpha], [model.to_relative(x, p)[6:9]])
+    d_final = ca.Function("d_final", [alpha], [model.to_relative(0.0, x, p)[6:9]])
     d_alpha = ca.Function("dd_dalpha", [alpha], [ca.jacobian(d_final(alpha), alpha)])
     a0, h = 0.2, 1e-4
     ad = np.asarray(d_alpha(a0)).ravel()

@@ -25,7 +25,7 @@ FIG07 = tether_ocp.load_scenario(SCENARIOS / "fig07_perturbed_baseline.toml")
 
 def _initial(scenario=FIG07):
     model, p, x0 = tether_ocp.prepare(scenario)
-    sats = np.asarray(model.to_satellites(x0, p)).ravel()
+    sats = np.asarray(model.to_satellites(0.0, x0, p)).ravel()
     return model, p, x0, sats
 
 

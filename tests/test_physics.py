@@ -66,7 +66,7 @@ def mean_motion(sc: tether_ocp.Scenario) -> float:
 def relative_initial_state(sc: tether_ocp.Scenario):
     """(r_cm, v_cm, d, d_dot) at t = 0 from the package's initial_state, and the params."""
     model, p, x0 = tether_ocp.prepare(sc)
-    y = np.asarray(model.to_relative(x0, p)).ravel()
+    y = np.asarray(model.to_relative(0.0, x0, p)).ravel()
     return (y[0:3], y[3:6], y[6:9], y[9:12]), dict(zip(model.params.names, p)), model
 
 

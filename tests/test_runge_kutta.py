@@ -115,7 +115,7 @@ def test_stepper_outputs_match_a_grid_run():
     stepper = Stepper(model, settings, scaling, outputs=6)
     stretch = stepper.outputs(x0, p, 0.0, 600.0)
     grid = tether_ocp.simulate(sc.updated({"propagation": {"rtol": 1e-12, "output_step_s": 100.0}}))
-    r1 = np.asarray(model.to_satellites(stretch.T, p))[0:3].T
+    r1 = np.asarray(model.to_satellites(0.0, stretch.T, p))[0:3].T
     assert np.max(np.abs(r1 - grid.r1_m[1:])) < 1e-6
 
 

@@ -152,3 +152,43 @@ def test_unconstrained_the_predictive_law_is_the_tvlqr_law(coarse):
     assert predictive.record.fallbacks == 0 and len(predictive.record.times_s) == len(instants)
     np.testing.assert_allclose(pairs[:, 0], pairs[:, 1], rtol=0,
                                atol=1e-2 * np.abs(pairs[:, 1]).max())
+
+
+def test_an_elastic_truth_flies_as_the_elastic_propagation(coarse, tmp_path, compiling,
+                                                           monkeypatch):
+    """The truth map on an elastic line (0.5 mm Dyneema, EA = 2e4 N, zeta = 0.05: its
+    mode's period 0.061 s at 0.5 m, 10 RK4 substeps each) flown open loop against
+    tether_ocp.simulate of the same line and knots (its own integrator at rtol 1e-12) over
+    the first 300 s, the line's shortest: the tension at the instants to 1e-6 of its peak,
+    alpha to 1e-8 deg. The line rings
+    where the jerk jumps, so the rigid line's tension is 5e-4 of the peak away. The flight
+    is compiled (as a sweep flies it), the propagation interpreted."""
+    from tether_ocp.deployment.dynamics import DeploymentDynamics
+    from tether_ocp.deployment.tracking import SpoolStep
+
+    result, law = coarse
+    problem, s = result.problem, result.problem.settings
+    line = {"model": "elastic", "stiffness_N": 2e4, "damping_ratio": 0.05}
+    truth_scenario = problem.scenario.updated({"tether": line})
+    dynamics = DeploymentDynamics(truth_scenario, "scenario")
+    truth = SpoolStep(dynamics, problem, result.profile, CONTROL_STEP_S)
+    assert truth.substeps == 329  # 2 s over a tenth of the 0.0608 s period
+    flown = fly(law, truth, law.start(dynamics, s.initial_length_m, s.initial_rate_m_s),
+                problem, feedback=False)
+    rigid = fly(law, law.step, law.reference[0] * law.step.scale, problem, feedback=False)
+    monkeypatch.setenv("TETHER_OCP_COMPILE", "0")
+    result.profile.to_csv(tmp_path / "knots.csv")
+    raw = {table: values for table, values in truth_scenario.raw.items()
+           if table not in ("deployment", "control", "uncertainty")}
+    raw["tether"] = {**line, "profile": str(tmp_path / "knots.csv")}
+    raw["propagation"] = {"duration_s": 300.0, "output_step_s": CONTROL_STEP_S, "rtol": 1e-12}
+    propagated = tether_ocp.simulate(tether_ocp.scenario_from_dict(raw, "<elastic>"))
+    common = np.searchsorted(flown.times_s, propagated.t_s).clip(max=flown.times_s.size - 1)
+    close = np.isclose(flown.times_s[common], propagated.t_s, rtol=0, atol=1e-9)
+    assert close.sum() > 0.9 * propagated.t_s.size
+    peak = propagated.tension_N.max()
+    assert np.abs(flown.tension_N[common[close]] - propagated.tension_N[close]).max() <= 1e-6 * peak
+    np.testing.assert_allclose(np.degrees(flown.tracked[common[close], 0]),
+                               propagated.alpha_deg[close], rtol=0, atol=1e-8)
+    early = flown.times_s <= 300.0
+    assert np.abs(rigid.tension_N - flown.tension_N)[early].max() > 1e-4 * peak

@@ -79,7 +79,7 @@ class StateCorrection:
         x, t, p = ca.SX.sym("x", 12), ca.SX.sym("t"), model.params.symbol
         scales = ca.SX.sym("scales", 14)
         states_scale, tether_m, tether_rate_m_s = scales[:12], scales[12], scales[13]
-        satellites = model.to_satellites(x, p)
+        satellites = model.to_satellites(t, x, p)
         to_satellites = ca.jacobian(satellites, x)  # constant: the layouts are linear maps
         sqrt_w = self._sqrt_weights(metric, satellites, model.params.symbols)
         eta, lam = ca.SX.sym("eta", 12), ca.SX.sym("lambda", 2)

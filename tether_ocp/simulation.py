@@ -405,7 +405,7 @@ def _propagate_with_correction(model, steppers, correction, x0, p, grid, every):
         k += n
         length_error, rate_error = model.invariant_errors(grid[k], stretch[-1], p)
         corrected, info = correction(stretch[-1], grid[k], p)
-        cm_shift = np.linalg.norm(np.asarray(model.to_relative(info.dx, p)).ravel()[0:3])
+        cm_shift = np.linalg.norm(np.asarray(model.to_relative(grid[k], info.dx, p)).ravel()[0:3])
         energy_change = (0.0 if model.energy_change is None
                          else float(model.energy_change(grid[k], stretch[-1], info.dx, p)))
         for name, value in zip(record, (info.iterations, float(length_error),

@@ -135,8 +135,8 @@ class Trajectory:
         # each Function called once on all outputs (its inputs stacked side by side):
         # Function.map(n) costs 0.07-0.1 s to make with fig07's 380 parameters
         xs, ts = states.T, np.asarray(t_s, dtype=float)[None, :]
-        sats = np.asarray(model.to_satellites(xs, p)).T
-        rel = np.asarray(model.to_relative(xs, p)).T
+        sats = np.asarray(model.to_satellites(ts, xs, p)).T
+        rel = np.asarray(model.to_relative(ts, xs, p)).T
         r_cm, v_cm, d, d_dot = rel[:, 0:3], rel[:, 3:6], rel[:, 6:9], rel[:, 9:12]
         tension = (tension_series(model, t_s, states, p) if tension_N is None
                    else np.asarray(tension_N, dtype=float))

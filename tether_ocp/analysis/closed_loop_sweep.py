@@ -42,8 +42,7 @@ FIGURES = ("success", "final_alpha_deg", "final_beta_deg", "final_alpha_dot_rad_
            "final_beta_dot_rad_s", "tension_min_N", "tension_max_N", "spool_effort_rms_m_s2")
 COLUMNS = ("sample", "ejection_speed_m_s", "ejection_direction_deg", *LIBRATION_VALUES,
            *(f"{loop}_{figure}" for loop in LOOPS for figure in FIGURES))
-"""The table's columns: the sample's errors, then each loop's figures (a flight whose
-integration failed has success 0 and nan figures)."""
+"""The table's columns: the sample's errors, then each loop's figures."""
 
 WORST_CASES = 5
 """How many of the worst samples of each loop the summary lists."""
@@ -100,7 +99,7 @@ def _worker(job: ClosedLoopJob) -> _Worker:
         profile = KnotProfile(*job.knots.T)
         design = DeploymentProblem.from_scenario(design_scenario(job.scenario))
         step = SpoolStep(design.dynamics, design, profile, job.scenario.control.control_step_s)
-        truth_dynamics = DeploymentDynamics(job.scenario)
+        truth_dynamics = DeploymentDynamics(job.scenario, "scenario")
         law = TrackingLaw(job.times_s, job.reference, job.gains, step, job.cost_to_go)
         _WORKERS[key] = _Worker(law, predictive_law(job.scenario, law, design), SpoolStep(truth_dynamics, design, profile,
                                           job.scenario.control.control_step_s),
@@ -109,8 +108,9 @@ def _worker(job: ClosedLoopJob) -> _Worker:
     return _WORKERS[key]
 
 
-def evaluate_sample(job: ClosedLoopJob, index: int) -> dict[str, float]:
-    """Sample ``index`` flown open and closed loop: one row of :data:`COLUMNS`."""
+def sample_flights(job: ClosedLoopJob, index: int) -> tuple[dict[str, float], dict[str, Flight]]:
+    """Sample ``index``'s errors (the first columns of :data:`COLUMNS`) and its flights,
+    open and closed loop (by :data:`LOOPS`), each judged by the scenario's bounds."""
     worker = _worker(job)
     scenario, s = job.scenario, worker.judged.settings
     libration = draw(scenario.uncertainty, nominal_libration(scenario), index)
@@ -121,22 +121,24 @@ def evaluate_sample(job: ClosedLoopJob, index: int) -> dict[str, float]:
                        libration["alpha_dot_rad_s"] + sideways * math.cos(azimuth),
                        libration["beta_dot_rad_s"] + sideways * math.sin(azimuth))
     law = worker.law
-    start = law.start(worker.truth_dynamics.initial_state(s.initial_length_m, rate,
-                                                          start_libration),
-                      s.initial_length_m, rate)
-    row: dict[str, float] = {"sample": index, "ejection_speed_m_s": speed,
-                             "ejection_direction_deg": math.degrees(cone), **libration}
+    start = law.start(worker.truth_dynamics, s.initial_length_m, rate, start_libration)
+    errors = {"sample": index, "ejection_speed_m_s": speed,
+              "ejection_direction_deg": math.degrees(cone), **libration}
+    flights = {}
     for loop in LOOPS:
-        sensors = Sensors(scenario.control.noise, worker.truth.scale,
+        sensors = Sensors(scenario.control.noise, law.step.scale,
                           noise_seed(scenario.uncertainty, index))
-        try:
-            run = fly(law, worker.truth, start, worker.design, scenario.control.weights,
-                      feedback=loop == "closed", sensors=sensors, policy=worker.policy)
-        except RuntimeError:  # CVODES gave up: the flight is lost
-            row.update({f"{loop}_{figure}": (0.0 if figure == "success" else math.nan)
-                        for figure in FIGURES})
-            continue
-        figures = Flight(loop, run, worker.judged).summary()
+        run = fly(law, worker.truth, start, worker.design, scenario.control.weights,
+                  feedback=loop == "closed", sensors=sensors, policy=worker.policy)
+        flights[loop] = Flight(loop, run, worker.judged)
+    return errors, flights
+
+
+def evaluate_sample(job: ClosedLoopJob, index: int) -> dict[str, float]:
+    """Sample ``index`` flown open and closed loop: one row of :data:`COLUMNS`."""
+    row, flights = sample_flights(job, index)
+    for loop, flight in flights.items():
+        figures = flight.summary()
         row.update({f"{loop}_{figure}": float(figures[figure]) for figure in FIGURES})
     return row
 

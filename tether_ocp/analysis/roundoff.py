@@ -75,4 +75,5 @@ def errors_over_starts(run: "Propagator", reference: "Propagator", count: int,
 
 def _centre_of_mass(propagator: "Propagator", run: "Propagated") -> np.ndarray:
     """(n, 3) the centre of mass of a run's states, m."""
-    return np.asarray(propagator.model.to_relative(run.states.T, propagator.p)).T[:, 0:3]
+    return np.asarray(propagator.model.to_relative(
+        np.asarray(run.times, dtype=float)[None, :], run.states.T, propagator.p)).T[:, 0:3]

@@ -2,9 +2,11 @@
 tracked by the [control] law while the truth, the scenario's own model, flies it.
 
 The design model is the scenario with point-mass gravity alone (``design_forces =
-"point-mass"``, the default) or the scenario itself (``"scenario"``); the gains come from
-the design model (:mod:`tether_ocp.deployment.tracking`), the flight from the scenario's
-[forces]. The reference is designed inside the bounds the flights are judged by: to
+"point-mass"``, the default) or with its forces (``"scenario"``), on the rigid line either
+way; the law comes from the design model (:mod:`tether_ocp.deployment.tracking`, or
+:mod:`tether_ocp.deployment.predictive` with ``law = "nmpc"``), the flight from the
+scenario's [forces] and its [tether] line, rigid or elastic, seen through the sensors'
+noise (:mod:`tether_ocp.deployment.measurement`). The reference is designed inside the bounds the flights are judged by: to
 ``reference_bounds_share`` of the final libration bounds and ``reference_margin_factor``
 times the tension margin, since an optimum rides its bounds and a tracked flight then
 ends on either side of them. The same optimum is also flown open loop (its jerk program
@@ -225,15 +227,14 @@ def fly_closed_loop(scenario: Scenario, progress: Callable[[str], None] | None =
     say(f"{scenario.name}: TVLQR gains along the optimum every {control.control_step_s:g} s")
     law = tracking_law(scenario, design)
     policy = predictive_law(scenario, law, problem)
-    truth_dynamics = DeploymentDynamics(scenario)
+    truth_dynamics = DeploymentDynamics(scenario, "scenario")
     truth = SpoolStep(truth_dynamics, problem, design.profile, control.control_step_s)
     s = problem.settings
-    start = law.start(truth_dynamics.initial_state(s.initial_length_m, s.initial_rate_m_s),
-                      s.initial_length_m, s.initial_rate_m_s)
+    start = law.start(truth_dynamics, s.initial_length_m, s.initial_rate_m_s)
     flights = []
     for name, feedback in (("open loop", False), ("closed loop", True)):
         say(f"{scenario.name}: flying the {name} on the scenario's own model")
-        sensors = Sensors(control.noise, truth.scale, np.random.SeedSequence(NOISE_SEED))
+        sensors = Sensors(control.noise, law.step.scale, np.random.SeedSequence(NOISE_SEED))
         flights.append(Flight(name, fly(law, truth, start, problem, control.weights,
                                         feedback=feedback, sensors=sensors, policy=policy),
                               judged))

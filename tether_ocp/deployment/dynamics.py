@@ -44,27 +44,34 @@ class NodeLength:
 
 
 class DeploymentDynamics:
-    """The scenario's tether model (relative layout) driven by q = (L, L', L'').
+    """A scenario's tether model (relative layout) driven by q = (L, L', L'').
 
     Parameters
     ----------
     scenario : the scenario; its forces, masses and orbit are used as they are.
+    tether_model : the line: ``"rigid"`` (the design model, whatever the scenario's) or
+        ``"scenario"`` (its [tether] model: the truth a closed loop flies).
 
     Attributes
     ----------
-    function : ``(t, x, q) -> (xdot, T, libration)``: the state derivative (12,), the
-        tension (N, eq 19) and (alpha, beta, alpha_dot, beta_dot) in rad and rad/s
-        (:func:`tether_ocp.libration.libration_state`), for t in s, x the 12 states
-        (r_cm, v_cm, d, d') in SI units and q (3,) in m, m/s, m/s^2.
-    model : the RigidTether built on :class:`NodeLength`.
+    function : ``(t, x, q) -> (xdot, T, libration)``: the state derivative, the tension
+        (N; eq 19 for the rigid line, the spring-damper's for the elastic one, its regime
+        from the line's own stretch) and (alpha, beta, alpha_dot, beta_dot) in rad and
+        rad/s (:func:`tether_ocp.libration.libration_state`), for t in s, x the model's
+        states in SI units (the rigid line's 12: r_cm, v_cm, d, d') and q (3,) in m, m/s,
+        m/s^2.
+    relative : ``(t, x, q) -> (r_cm, v_cm, d, d')`` (12,): what GPS measures.
+    state_size : the model's states (12 rigid, 15 elastic).
+    model : the tether model built on :class:`NodeLength`.
     mean_motion_rad_s : the orbit's mean motion at the initial state.
     """
 
-    def __init__(self, scenario: Scenario):
+    def __init__(self, scenario: Scenario, tether_model: str = "rigid"):
         relative = scenario.updated({"propagation": {"layout": "relative"}})
         model = build_model(relative, length=NodeLength(scenario.tether.length_m),
-                            tether_model="rigid")
+                            tether_model=None if tether_model == "scenario" else tether_model)
         self.model, self._scenario = model, relative
+        self.state_size = model.x.numel()
         names = model.params.names
         p_values = model.params.values()
         t, x, q = model.t, model.x, ca.SX.sym("q", 3)
@@ -74,14 +81,16 @@ class DeploymentDynamics:
         fixed = ca.vertcat(*[model.params.symbol[i] for i in others])
         old = ca.vertcat(*node, node_time, fixed)
         new = ca.vertcat(q, t, ca.DM(p_values[others]))
-        xdot, tension, a_cm = ca.substitute(
-            [model.ode_expr, model.tension_expr,
-             model.cm_acceleration(t, x, model.params.symbol)], [old], [new])
-        r_cm, v_cm, d, d_dot = x[0:3], x[3:6], x[6:9], x[9:12]
+        p = model.params.symbol
+        xdot, tension, a_cm, pair = ca.substitute(
+            [model.regime_from_line(model.ode_expr), model.regime_from_line(model.tension_expr),
+             model.cm_acceleration(t, x, p), model.to_relative(t, x, p)], [old], [new])
+        r_cm, v_cm, d, d_dot = pair[0:3], pair[3:6], pair[6:9], pair[9:12]
         self.function = ca.Function(
             "deployment_dynamics", [t, x, q],
             [xdot, tension, ca.vertcat(*libration_state(r_cm, v_cm, a_cm, d, d_dot))],
             ["t", "x", "q"], ["xdot", "T", "libration"])
+        self.relative = ca.Function("relative", [t, x, q], [pair], ["t", "x", "q"], ["y"])
         # eq 19 is linear in L'': T = T(L'' = 0) + dT/dL'' L''
         self._tension_parts = ca.Function(
             "tension_parts", [t, x, q],
@@ -91,8 +100,25 @@ class DeploymentDynamics:
         self.mean_motion_rad_s = float(np.linalg.norm(np.cross(x0[0:3], x0[3:6]))
                                        / np.dot(x0[0:3], x0[0:3]))
 
+    def line_period_s(self, length_m: float) -> float | None:
+        """The period of the line's own mode at the length given (s), None for the rigid
+        line: the time scale a one-step map of the model must resolve or damp."""
+        p = self._p_values.copy()
+        p[self._names.index(_NODE[0])] = length_m
+        return self.model.regime_period_s(p)
+
+    def state_scale(self, length_m: float, swing_m_s: float) -> np.ndarray:
+        """The size of each state at the initial state: |r_cm|, |v_cm|, and for the
+        rigid line ``length_m`` for d and ``swing_m_s`` for d'; for another line its own
+        scales (:meth:`~tether_ocp.dynamics.base.TetherDynamics.state_scales`)."""
+        x0 = self.initial_state(self._scenario.tether.length_m, 0.0)
+        if self.model.name == "rigid":
+            return np.repeat([np.linalg.norm(x0[0:3]), np.linalg.norm(x0[3:6]), length_m,
+                              swing_m_s], 3)
+        return np.asarray(self.model.state_scales(x0, self._p_values).states, dtype=float)
+
     def acceleration_for_tension(self, t, x, length, rate, tension):
-        """The L'' (m/s^2) at which the tether carries the given tension (N): what a
+        """The L'' (m/s^2) at which the rigid tether carries the given tension (N): what a
         tension-controlled spool does (symbols or numbers)."""
         free, slope = self._tension_parts(t, x, ca.vertcat(length, rate, 0))
         return (tension - free) / slope
@@ -132,11 +158,13 @@ class DeploymentDynamics:
         return out[:, :12], np.column_stack([out[:, 12:14], accels])
 
     def initial_state(self, length_m: float, rate_m_s: float,
-                      libration: tuple[float, float, float, float] | None = None) -> np.ndarray:
-        """x0 (12,): the scenario's orbit and libration (or the one given: alpha, beta in
-        rad, their rates in rad/s) with |d| = L(0), relative rate L'(0)
-        (:func:`tether_ocp.simulation.initial_state`)."""
+                      libration: tuple[float, float, float, float] | None = None,
+                      accel_m_s2: float = 0.0) -> np.ndarray:
+        """x0: the scenario's orbit and libration (or the one given: alpha, beta in rad,
+        their rates in rad/s) with |d| = L(0), relative rate L'(0)
+        (:func:`tether_ocp.simulation.initial_state`); an elastic line at the static
+        stretch of the tension it carries with L''(0) = ``accel_m_s2``."""
         p = self._p_values.copy()
-        p[self._names.index(_NODE[0])] = length_m
-        p[self._names.index(_NODE[1])] = rate_m_s
+        for name, value in zip(_NODE, (length_m, rate_m_s, accel_m_s2)):
+            p[self._names.index(name)] = value
         return initial_state(self._scenario, self.model, p, libration)

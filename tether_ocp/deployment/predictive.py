@@ -89,6 +89,7 @@ class PredictiveLaw:
         s = problem.settings
         self._jerk = s.max_jerk_m_s3
         step = law.step
+        step_map = step.map.expand()  # the design model's few substeps, inline
         weight = ca.DM(weight_diagonal(weights) / tracked_units(problem)**2)
         z0, times, lengths = ca.SX.sym("z0", 15), ca.SX.sym("t", H), ca.SX.sym("h", H)
         reference_tracked, active = ca.SX.sym("y_ref", 7, H), ca.SX.sym("active", H)
@@ -102,7 +103,7 @@ class PredictiveLaw:
                 deviation = step.outputs(times[j], previous)[0] - reference_tracked[:, j]
                 cost += active[j] * ca.sum1(weight * deviation**2)
             cost += weights.r * u[j]**2
-            defects.append(z[:, j] - step.map(previous, u[j] * self._jerk, times[j], lengths[j]))
+            defects.append(z[:, j] - step_map(previous, u[j] * self._jerk, times[j], lengths[j]))
             tension.append(step.outputs(times[j] + lengths[j], z[:, j])[1] + offset)
             previous = z[:, j]
         deviation = z[:, H - 1] - z_end

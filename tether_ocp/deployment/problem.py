@@ -73,10 +73,14 @@ class DeploymentProblem:
     def state_scale(self) -> np.ndarray:
         """(12,) the size of each state, in its unit: |r_cm|, |v_cm|, the longest
         length allowed, and max(rate limit, that length times n) for d', so that x / scale is O(1)."""
-        s, x0 = self.settings, self.initial_state
-        swing = max(s.max_rate_m_s, s.max_length_m * self.dynamics.mean_motion_rad_s)
-        return np.repeat([np.linalg.norm(x0[0:3]), np.linalg.norm(x0[3:6]), s.max_length_m,
-                          swing], 3)
+        return self.state_scale_of(self.dynamics)
+
+    def state_scale_of(self, dynamics: DeploymentDynamics) -> np.ndarray:
+        """The size of each state of a model of this statement (:attr:`state_scale` for the
+        design model's; the truth's own line may have more states)."""
+        s = self.settings
+        swing = max(s.max_rate_m_s, s.max_length_m * dynamics.mean_motion_rad_s)
+        return dynamics.state_scale(s.max_length_m, swing)
 
     def propagate(self, times_s: np.ndarray, acceleration) -> tuple[np.ndarray, np.ndarray]:
         """The dynamics from the initial state, L(0) and L'(0), driven by

@@ -59,6 +59,12 @@ state (at release, where L/L' is 10 s, and at the end) and by 1e-15 elsewhere; C
 restarted on each step at a tolerance of 1e-10 is 1e-9 off on every step, at 16 times the
 cost."""
 
+SUBSTEPS_PER_LINE_PERIOD = 10
+"""For a line with a mode of its own (the elastic line), the substeps per period of that
+mode at the shortest length: RK4 then damps it by 4e-3 of its amplitude per period (its
+amplification factor at omega h = 2 pi / 10), against 2 pi zeta (0.31 at zeta = 0.05) of
+physical damping."""
+
 
 class SpoolStep:
     """The one-step map of a model over a control step, the jerk correction held.
@@ -72,63 +78,95 @@ class SpoolStep:
 
     Attributes
     ----------
-    scale : (15,) the units of z: the state scale, longest length, rate and acceleration limits.
+    scale : (n + 3,) the units of z: the model's state scale, the longest length, the rate
+        and acceleration limits.
     substeps : the Runge-Kutta substeps of every step.
     """
 
     def __init__(self, dynamics: DeploymentDynamics, problem: DeploymentProblem,
                  reference: KnotProfile, control_step_s: float):
         s = problem.settings
-        self.scale = np.concatenate([problem.state_scale,
+        n = dynamics.state_size
+        self.scale = np.concatenate([problem.state_scale_of(dynamics),
                                      [s.max_length_m, s.max_rate_m_s, s.max_accel_m_s2]])
-        self.substeps = max(1, math.ceil(control_step_s / MAX_SUBSTEP_S - 1e-9))
-        z, tau = ca.SX.sym("z", 15), ca.SX.sym("tau")
+        period = dynamics.line_period_s(min(s.initial_length_m, s.final_length_m))
+        longest = (MAX_SUBSTEP_S if period is None
+                   else min(MAX_SUBSTEP_S, period / SUBSTEPS_PER_LINE_PERIOD))
+        self.substeps = max(1, math.ceil(control_step_s / longest - 1e-9))
+        z, tau = ca.SX.sym("z", n + 3), ca.SX.sym("tau")
         u, t0, h, t = ca.SX.sym("u"), ca.SX.sym("t0"), ca.SX.sym("h"), ca.SX.sym("t")
         scale = ca.DM(self.scale)
         z_si = z * scale
-        xdot, tension, libration = dynamics.function(t, z_si[:12], z_si[12:15])
+        x, spool = z_si[:n], z_si[n:]
+        xdot, tension, libration = dynamics.function(t, x, spool)
         jerk_ref = reference.jerk(t, t0 + 0.5 * h)  # the step's own piece (it ends on knots)
-        ode = h * ca.substitute(ca.vertcat(xdot, z_si[13], z_si[14], jerk_ref + u) / scale,
+        ode = h * ca.substitute(ca.vertcat(xdot, spool[1], spool[2], jerk_ref + u) / scale,
                                 t, t0 + h * tau)  # tau in [0, 1] over a step of h s
-        integrator = ca.integrator("spool_step", "rk",
-                                   {"x": z, "p": ca.vertcat(u, t0, h), "t": tau, "ode": ode},
-                                   0.0, 1.0, {"number_of_finite_elements": self.substeps,
-                                              "simplify": True})
-        z1 = integrator.expand()(x0=z, p=ca.vertcat(u, t0, h))["xf"]
-        self.map = ca.Function("step", [z, u, t0, h], [z1])
+        self.dae = {"x": z, "p": ca.vertcat(u, t0, h), "t": tau, "ode": ode}
+        """The step's ODE in CasADi's integrator form: dz/dtau over tau in [0, 1], the
+        parameters (u, t_k, h)."""
+        integrator = ca.integrator("spool_step", "rk", self.dae, 0.0, 1.0,
+                                   {"number_of_finite_elements": self.substeps,
+                                    "simplify": True})
+        z0, correction = ca.MX.sym("z0", n + 3), ca.MX.sym("u")
+        start, length = ca.MX.sym("t0"), ca.MX.sym("h")
+        z1 = integrator(x0=z0, p=ca.vertcat(correction, start, length))["xf"]
+        self.map = ca.Function("step", [z0, correction, start, length], [z1])
         """(z_k, u, t_k, h) -> z_{k+1}: scaled states, the jerk correction (m/s^3) held over
         the step from t_k (s) of h (s)."""
-        self.jacobians = ca.Function("step_jacobians", [z, u, t0, h],
-                                     [z1, ca.jacobian(z1, z), ca.jacobian(z1, u)])
-        tracked = ca.vertcat(libration, z_si[12:15])
+        self.jacobians = ca.Function("step_jacobians", [z0, correction, start, length],
+                                     [z1, ca.jacobian(z1, z0), ca.jacobian(z1, correction)])
+        tracked = ca.vertcat(libration, spool)
         self.outputs = ca.Function("tracked", [t, z], [tracked, tension])
         """(t, z) -> the tracked quantities and the tension (:meth:`tracked`), symbolic."""
-        margin, measured = problem.settings.tension_margin_N, ca.SX.sym("tension")
-        length_for = [dynamics.acceleration_for_tension(t, z_si[:12], z_si[12], z_si[13], level)
-                      for level in (margin, measured)]
-        self._taut = ca.Function("taut_accel", [t, z, measured],
-                                 [z_si[14] + length_for[0] - length_for[1]])
-        self._tracked_jacobian = ca.Function("tracked_jacobian", [t, z],
-                                             [ca.jacobian(tracked, z)])
-        self._advance_symbols = ([z, u, t0, h], [z1, *self.outputs(t0 + h, z1)])
+        observed = ca.vertcat(dynamics.relative(t, x, spool), spool)
+        self._observed = ca.Function("observed", [t, z], [observed])
+        self._dynamics, self._margin = dynamics, s.tension_margin_N
+        self._advance_symbols = ([z0, correction, start, length],
+                                 [z1, *self.outputs(start + length, z1),
+                                  self._observed(start + length, z1)])
 
     @cached_property
     def _advance(self) -> ca.Function:
         """The map and the next state's outputs as one compiled Function (built on the
         first flight: a law's design needs only the map and its Jacobians)."""
         inputs, outputs = self._advance_symbols
-        names = (["z", "u", "t0", "h"], ["z_next", "tracked", "tension"])
+        names = (["z", "u", "t0", "h"], ["z_next", "tracked", "tension", "observed"])
         key = ca.Function("spool_advance", inputs, outputs, *names).serialize()
         return cached("spool_advance", key, lambda jit: ca.Function(
             "spool_advance", inputs, outputs, *names, jit))[0]
 
+    @cached_property
+    def _taut(self) -> ca.Function:
+        """(t, z, T) -> the L'' (m/s^2) at which the rigid design line carries the margin."""
+        n = self._dynamics.state_size
+        t, z, measured = ca.SX.sym("t"), ca.SX.sym("z", n + 3), ca.SX.sym("tension")
+        z_si = z * ca.DM(self.scale)
+        length_for = [self._dynamics.acceleration_for_tension(t, z_si[:n], z_si[n], z_si[n + 1],
+                                                              level)
+                      for level in (self._margin, measured)]
+        return ca.Function("taut_accel", [t, z, measured],
+                           [z_si[n + 2] + length_for[0] - length_for[1]])
+
+    @cached_property
+    def _tracked_jacobian(self) -> ca.Function:
+        t, z = ca.SX.sym("t"), ca.SX.sym("z", self.scale.size)
+        return ca.Function("tracked_jacobian", [t, z],
+                           [ca.jacobian(self.outputs(t, z)[0], z)])
+
     def advance(self, z: np.ndarray, u: float, t_s: float, step_s: float
-                ) -> tuple[np.ndarray, np.ndarray, float]:
+                ) -> tuple[np.ndarray, np.ndarray, float, np.ndarray]:
         """One step of the map from a scaled state at t_s (s) over step_s (s) with the
         correction u (m/s^3), compiled: the next state, its tracked quantities and tension
-        (:meth:`tracked`)."""
-        z_next, tracked, tension = self._advance(z, u, t_s, step_s)
-        return z_next.full().ravel(), tracked.full().ravel(), float(tension)
+        (:meth:`tracked`) and what it shows the sensors (:meth:`observed`)."""
+        z_next, tracked, tension, observed = self._advance(z, u, t_s, step_s)
+        return (z_next.full().ravel(), tracked.full().ravel(), float(tension),
+                observed.full().ravel())
+
+    def observed(self, t_s: float, z: np.ndarray) -> np.ndarray:
+        """(15,) what a scaled state shows the sensors, SI: r_cm, v_cm, d, d' (the relative
+        layout of the rigid design model, whatever this model's line) and L, L', L''."""
+        return self._observed(t_s, z).full().ravel()
 
     def tracked(self, t_s: float, z: np.ndarray) -> tuple[np.ndarray, float]:
         """(alpha, beta, alpha', beta' in rad and rad/s, L, L', L'' in SI) and the tension (N)
@@ -143,7 +181,7 @@ class SpoolStep:
         return float(self._taut(t_s, z, tension_N))
 
     def tracked_jacobian(self, t_s: float, z: np.ndarray) -> np.ndarray:
-        """(7, 15) d(tracked quantities)/dz at a scaled state."""
+        """(7, n + 3) d(tracked quantities)/dz at a scaled state."""
         return self._tracked_jacobian(t_s, z).full()
 
 
@@ -189,11 +227,14 @@ class TrackingLaw:
         -K_k (z_k - z_ref,k) (the tension is for laws that use it)."""
         return -float(self.gains[k] @ (seen - self.reference[k])) * jerk_limit_m_s3
 
-    def start(self, x0: np.ndarray, length_m: float, rate_m_s: float) -> np.ndarray:
-        """(15,) a flight's start in SI units: the 12 states x0, L(0), L'(0) and the
+    def start(self, dynamics: DeploymentDynamics, length_m: float, rate_m_s: float,
+              libration: tuple[float, float, float, float] | None = None) -> np.ndarray:
+        """A flight's start on a model, SI: its initial state (:meth:`DeploymentDynamics.
+        initial_state`, the libration given or the scenario's), L(0), L'(0) and the
         reference's own L''(0) (the spool's command at release)."""
-        return np.concatenate([x0, [length_m, rate_m_s,
-                                    self.reference[0][14] * self.step.scale[14]]])
+        accel = self.reference[0][14] * self.step.scale[14]
+        x0 = dynamics.initial_state(length_m, rate_m_s, libration, accel)
+        return np.concatenate([x0, [length_m, rate_m_s, accel]])
 
 
 
@@ -265,7 +306,7 @@ class ClosedLoopRun:
     Attributes
     ----------
     times_s : (N + 1,) the instants, s.
-    states : (N + 1, 15) z in SI units (the 12 states, L, L', L'').
+    states : (N + 1, 15) what the truth showed the sensors, SI (:meth:`SpoolStep.observed`).
     tracked : (N + 1, 7) alpha, beta, alpha', beta' (rad, rad/s), L, L', L''.
     tension_N : (N + 1,) the tension at the instants, N.
     correction : (N,) the jerk correction held over each step, m/s^3.
@@ -286,25 +327,27 @@ def fly(law: TrackingLaw, truth: SpoolStep, start: np.ndarray, problem: Deployme
         weights: TrackingWeights = TrackingWeights(), *, feedback: bool = True,
         saturate: bool = True, sensors: Sensors | None = None,
         policy: CorrectionPolicy | None = None) -> ClosedLoopRun:
-    """Fly the truth's one-step map from ``start`` (15, SI) under the law: u_k = -K_k
-    (z_k - z_ref,k) with z_k as the sensors measure it (the truth without them), or the
+    """Fly the truth's one-step map from ``start`` (its n + 3 states, SI) under the law:
+    u_k = -K_k (z_k - z_ref,k) with z_k what the truth shows the sensors
+    (:meth:`SpoolStep.observed`) as they measure it (exactly without them), or the
     correction of ``policy`` (a receding-horizon law around this one), clipped to the
     limits (module docstring) if ``saturate``; with ``feedback`` False the open loop: the
     optimum's jerk program, uncorrected (u = 0)."""
     s = problem.settings
     count = law.gains.shape[0]
-    scale = truth.scale
     units = tracked_units(problem)
     weight = weight_diagonal(weights) / units**2
-    z = np.asarray(start, dtype=float) / scale
+    unit = law.step.scale  # the design model's: the law's
+    z = np.asarray(start, dtype=float) / truth.scale
     states, tracked = np.empty((count + 1, 15)), np.empty((count + 1, 7))
     tension = np.empty(count + 1)
     correction, saturated = np.zeros(count), np.zeros(count, dtype=bool)
     reference_tracked = law.reference_tracked
     cost = 0.0
     tracked[0], tension[0] = truth.tracked(law.times_s[0], z)
+    observed = truth.observed(law.times_s[0], z)
     for k in range(count + 1):
-        states[k] = z * scale
+        states[k] = observed
         deviation = tracked[k] - reference_tracked[k]
         cost += (weights.q_final if k == count else 1.0) * float(deviation**2 @ weight)
         if k == count:
@@ -312,19 +355,19 @@ def fly(law: TrackingLaw, truth: SpoolStep, start: np.ndarray, problem: Deployme
         step = law.times_s[k + 1] - law.times_s[k]
         u = 0.0
         if feedback:
-            seen, tension_seen = (sensors.measure(z, tension[k]) if sensors
-                                  else (z, tension[k]))
+            seen, tension_seen = (sensors.measure(observed / unit, tension[k]) if sensors
+                                  else (observed / unit, tension[k]))
             u = (policy or law).correction(k, seen, tension_seen, s.max_jerk_m_s3)
             if saturate:
                 taut = law.step.taut_accel(law.times_s[k], seen, tension_seen)
-                clipped = _within_limits(u, seen[13] * scale[13], states[k][14], problem, step,
+                clipped = _within_limits(u, seen[13] * unit[13], observed[14], problem, step,
                                          (law.reference[k + 1][14] - law.reference[k][14])
-                                         * scale[14] / step,
-                                         max(taut, law.reference[k + 1][14] * scale[14]))
+                                         * unit[14] / step,
+                                         max(taut, law.reference[k + 1][14] * unit[14]))
                 saturated[k], u = clipped != u, clipped
         correction[k] = u
         cost += weights.r * (u / s.max_jerk_m_s3)**2
-        z, tracked[k + 1], tension[k + 1] = truth.advance(z, u, law.times_s[k], step)
+        z, tracked[k + 1], tension[k + 1], observed = truth.advance(z, u, law.times_s[k], step)
     return ClosedLoopRun(law.times_s, states, tracked, tension, correction, saturated, cost)
 
 

@@ -76,13 +76,17 @@ class TetherDynamics(Protocol):
         A model that carries on through them holds its regime in its state:
         ``in_regime(x, taut)`` is x switched to the regime taut or slack, ``snap_speed(x)``
         the speed (m/s) at which the line is being stretched at x (at a retaut: the snap's).
+        ``regime_from_line(expr)`` is expr with the regime the state holds replaced by the
+        one the line's own ``regime_expr`` gives (for a fixed-step map that does not stop
+        at the events), ``regime_period_s(p)`` the time scale of a slack and snap (s),
+        None for a line that has none.
     central_forces_only, conservative : whether angular momentum and energy are conserved.
     structure_key : the key of :attr:`core` in the model cache, or None.
     core : the model as one Function, from which everything else is derived (saved in and
         loaded from the cache).
 
     Functions of the model (CasADi): ``tension(t, x, p)``, ``ode(t, x, p)``,
-    ``to_satellites(x, p)`` (r1, v1, r2, v2), ``to_relative(x, p)`` (r_cm, v_cm, d, d'),
+    ``to_satellites(t, x, p)`` (r1, v1, r2, v2), ``to_relative(t, x, p)`` (r_cm, v_cm, d, d'),
     ``length(t, p)`` (L, L'), ``cm_acceleration(t, x, p)``, ``invariant_errors(t, x, p)``,
     ``energy(t, x, p)`` (None unless conservative).
     """

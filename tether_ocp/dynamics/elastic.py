@@ -166,7 +166,7 @@ class ElasticTether:
         r_cm, v_cm, w, s, s_dot = x0[0:3], x0[3:6], x0[9:12], x0[12], x0[13]
         length, length_rate = (float(v) for v in self.length(0.0, p))
         line, line_rate = length + s, length_rate + s_dot
-        d_dot = np.linalg.norm(np.asarray(self.to_relative(x0, p)).ravel()[9:12])
+        d_dot = np.linalg.norm(np.asarray(self.to_relative(0.0, x0, p)).ravel()[9:12])
         orbit_rate = (np.linalg.norm(np.cross(r_cm, v_cm)) / np.dot(r_cm, r_cm)
                       if np.any(v_cm) else 0.0)
         values = dict(zip(self.params.names, np.asarray(p, dtype=float)))
@@ -195,6 +195,11 @@ class ElasticTether:
     def snap_speed(x: np.ndarray) -> float:
         """The speed (m/s) at which the satellites stretch the line at state x: s'."""
         return float(np.asarray(x).ravel()[13])
+
+    def regime_from_line(self, expr: ca.SX) -> ca.SX:
+        """expr with the regime state replaced by the line's own: taut where g > 0, so
+        T = max(0, g) (for a fixed-step map that does not stop at the regime's events)."""
+        return ca.substitute(expr, self.x[14], ca.if_else(self.regime_expr > 0, 1.0, 0.0))
 
     def regime_period_s(self, p: np.ndarray) -> float:
         """The period of the line's longitudinal mode 2 pi sqrt(m_red / k) at L(0), s: the
@@ -296,9 +301,8 @@ class ElasticTether:
                                             names, [i.name for i in self.invariants])
         self.extra_columns = ca.Function("extra_columns", tp, [x[12]], names,
                                          [name for name, _ in self.columns])
-        xp, xn = [x, p], ["x", "p"]
-        self.to_satellites = ca.Function("to_satellites", xp, [satellites], xn, ["s"])
-        self.to_relative = ca.Function("to_relative", xp, [relative], xn, ["y"])
+        self.to_satellites = ca.Function("to_satellites", tp, [satellites], names, ["s"])
+        self.to_relative = ca.Function("to_relative", tp, [relative], names, ["y"])
         self.cm_acceleration = ca.Function("cm_acceleration", tp, [a_cm], names, ["a_cm"])
         self.conservative = energy.numel() > 0
         self.energy = (ca.Function("energy", tp, [energy], names, ["E"])

@@ -138,6 +138,16 @@ class RigidTether:
             return function.serialize()
         return f"model {self.structure_key}: {function.name()}"
 
+    @staticmethod
+    def regime_from_line(expr: ca.SX) -> ca.SX:
+        """expr itself: the rigid line holds no regime in its state."""
+        return expr
+
+    @staticmethod
+    def regime_period_s(p: np.ndarray) -> None:
+        """None: the rigid line has no mode of its own (its slack is terminal)."""
+        return None
+
     def central_equations(self) -> tuple[ca.SX, ca.SX, ca.SX]:
         """(xdot, alg, ode) of the model's central-gravity twin: the same pair, tether and
         length with every force but the central -GM r/|r|^3 left out.
@@ -155,7 +165,7 @@ class RigidTether:
         orbit rate), per block of the layout; the tension its initial value, the algebraic
         residual its sensitivity to T times that. The Taylor integrator's tether rate is in
         units of L n (heyoka's units; see ``Scaling.for_method``)."""
-        y0 = np.asarray(self.to_relative(x0, p)).ravel()
+        y0 = np.asarray(self.to_relative(0.0, x0, p)).ravel()
         r_cm, v_cm, d, d_dot = y0[0:3], y0[3:6], y0[6:9], y0[9:12]
         length = np.linalg.norm(d)
         orbit_rate = np.linalg.norm(np.cross(r_cm, v_cm)) / np.dot(r_cm, r_cm)
@@ -253,9 +263,8 @@ class RigidTether:
         )
         self.extra_columns = self.invariant_errors
         self.regime_expr = self.tension_expr  # slack where it falls through 0
-        xp, xn = [self.x, self.params.symbol], ["x", "p"]
-        self.to_satellites = ca.Function("to_satellites", xp, [satellites], xn, ["s"])
-        self.to_relative = ca.Function("to_relative", xp, [relative], xn, ["y"])
+        self.to_satellites = ca.Function("to_satellites", tp, [satellites], names, ["s"])
+        self.to_relative = ca.Function("to_relative", tp, [relative], names, ["y"])
         self.from_relative = ca.Function("from_relative", [y, self.params.symbol],
                                          [from_relative], ["y", "p"], ["x"])
         self.cm_acceleration = ca.Function(
