@@ -10,8 +10,8 @@ writes ``tracking.json`` and prints (medians of ``--runs``, compiled as users ru
   compiled) against the baseline measured in the same run, CVODES restarted on every
   step at a tolerance of 1e-10 on the same ODE, on point-mass gravity (the design model)
   and on deploy_10m_perturbed's every force (the truth of deploy_10m_closed_loop's Monte
-  Carlo); and on deploy_10m_closed_loop_elastic's elastic line with every force (no
-  baseline: its line's mode is stiff for CVODES's Adams steps).
+  Carlo); and on deploy_10m_perturbed with an elastic line (EA 2e4 N, damping ratio 0.05:
+  no baseline, its line's mode is stiff for CVODES's Adams steps).
 The optimum is designed once, first, and not timed.
 """
 
@@ -39,7 +39,9 @@ from tether_ocp.deployment.dynamics import DeploymentDynamics  # noqa: E402
 from tether_ocp.deployment.tracking import SpoolStep, design_law, fly  # noqa: E402
 
 SCENARIOS = HERE.parent / "scenarios"
-TRUTHS = ("deploy_10m", "deploy_10m_perturbed", "deploy_10m_closed_loop_elastic")
+ELASTIC = {"tether": {"model": "elastic", "stiffness_N": 2e4, "damping_ratio": 0.05}}
+TRUTHS = {"deploy_10m": ("deploy_10m", {}), "deploy_10m_perturbed": ("deploy_10m_perturbed", {}),
+          "deploy_10m_perturbed_elastic": ("deploy_10m_perturbed", ELASTIC)}
 
 
 class CvodesTruth:
@@ -93,9 +95,9 @@ def main(argv=None) -> int:
     baseline_s = statistics.median(_one_at_a_time(law) for _ in range(args.runs))
     s = problem.settings
     flights = {}
-    for name in TRUTHS:
-        dynamics = DeploymentDynamics(tether_ocp.load_scenario(SCENARIOS / f"{name}.toml"),
-                                      "scenario")
+    for name, (file, changes) in TRUTHS.items():
+        truth_scenario = tether_ocp.load_scenario(SCENARIOS / f"{file}.toml").updated(changes)
+        dynamics = DeploymentDynamics(truth_scenario, "scenario")
         truth = SpoolStep(dynamics, problem, profile, 1.0)
         start = law.start(dynamics, s.initial_length_m, s.initial_rate_m_s)
         fly(law, truth, start, problem)  # compiles the map: not timed

@@ -155,3 +155,19 @@ def test_correction_comparison_verb(tmp_path, capsys):
     assert summary["with"]["state_correction"] == "mass"
     assert summary["with"]["length_error_max_m"] < summary["without"]["length_error_max_m"]
     assert summary["with"]["correction_newton_iters_max"] <= 3
+
+
+def test_the_version_is_written_once(capsys):
+    """`tether-ocp --version`, tether_ocp.__version__ and the installed distribution's
+    metadata (which pyproject.toml reads from tether_ocp/_version.py) agree."""
+    import importlib.metadata
+
+    import tether_ocp
+
+    with pytest.raises(SystemExit) as stopped:
+        main(["--version"])
+    assert stopped.value.code == 0
+    assert capsys.readouterr().out.strip() == f"tether-ocp {tether_ocp.__version__}"
+    assert importlib.metadata.version("tether_ocp") == tether_ocp.__version__
+    changelog = (Path(__file__).parents[1] / "CHANGELOG.md").read_text()
+    assert f"## [{tether_ocp.__version__}]" in changelog

@@ -10,6 +10,7 @@ Quick use::
 
 import importlib
 
+from tether_ocp._version import __version__
 from tether_ocp.dynamics.knots import KnotProfile, read_profile
 from tether_ocp.dynamics.rigid import RigidTether
 from tether_ocp.integrators.base import IntegrationError
@@ -19,6 +20,7 @@ from tether_ocp.simulation import (InaccurateRunWarning, Propagator, SlackTether
 from tether_ocp.trajectory import COLUMNS, Trajectory
 
 __all__ = [
+    "__version__",
     "COLUMNS",
     "DeploymentResult",
     "Envelope",

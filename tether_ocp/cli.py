@@ -37,6 +37,7 @@ import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+from tether_ocp._version import __version__
 from tether_ocp.analysis.envelope import PLANES
 from tether_ocp.analysis.sensitivity import (DEFAULT_DERIVATIVE_INTEGRATOR, DEFAULT_WRT,
                                              DERIVATIVE_INTEGRATORS)
@@ -69,6 +70,7 @@ def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="tether-ocp", description="Dynamics of short tethered satellite systems."
     )
+    parser.add_argument("--version", action="version", version=f"tether-ocp {__version__}")
     commands = parser.add_subparsers(dest="command", required=True)
     run = commands.add_parser("run", help="propagate a scenario file",
                               description="Propagate a scenario (TOML) and write its results.")
