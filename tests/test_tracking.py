@@ -134,7 +134,7 @@ def test_unconstrained_the_predictive_law_is_the_tvlqr_law(coarse):
     predictive = PredictiveLaw(law, relaxed, TrackingWeights(), 10 * CONTROL_STEP_S,
                                CONTROL_STEP_S)
     reference, steps = law.reference, predictive.steps
-    jerk = np.diff(reference[:, 14]) * law.step.scale[14] / np.diff(law.times_s)
+    jerk = law.reference_jerk
     direction = np.zeros(15)
     direction[9:12] = np.cross(reference[0][6:9], [0.0, 0.0, 1.0])
     direction /= np.linalg.norm(direction)

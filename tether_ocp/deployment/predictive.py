@@ -131,8 +131,7 @@ class PredictiveLaw:
         times = law.times_s[nodes]
         lengths = np.diff(times)
         active = nodes[:-1] < last  # a node at t_f is weighed by the terminal cost
-        reference_jerk = np.append(np.diff(law.reference[:, 14]) * law.step.scale[14]
-                                   / np.diff(law.times_s), 0.0)[nodes[:-1]]
+        reference_jerk = np.append(law.reference_jerk, 0.0)[nodes[:-1]]
         offset = tension_seen_N - law.step.tracked(times[0], seen)[1]
         parameters = np.concatenate([seen, times[:-1], lengths,
                                      law.reference_tracked[nodes[:-1]].ravel(),

@@ -221,6 +221,12 @@ class TrackingLaw:
         return np.array([self.step.tracked(t, z)[0]
                          for t, z in zip(self.times_s, self.reference)])
 
+    @cached_property
+    def reference_jerk(self) -> np.ndarray:
+        """(N,) the reference's mean jerk over each step, m/s^3 (its L'' change over the
+        step): what the saturation and the predictive law bound the correction around."""
+        return np.diff(self.reference[:, 14]) * self.step.scale[14] / np.diff(self.times_s)
+
     def correction(self, k: int, seen: np.ndarray, tension_seen_N: float,
                    jerk_limit_m_s3: float) -> float:
         """The jerk correction (m/s^3) over step k from the measured scaled state,
@@ -361,8 +367,7 @@ def fly(law: TrackingLaw, truth: SpoolStep, start: np.ndarray, problem: Deployme
             if saturate:
                 taut = law.step.taut_accel(law.times_s[k], seen, tension_seen)
                 clipped = _within_limits(u, seen[13] * unit[13], observed[14], problem, step,
-                                         (law.reference[k + 1][14] - law.reference[k][14])
-                                         * unit[14] / step,
+                                         law.reference_jerk[k],
                                          max(taut, law.reference[k + 1][14] * unit[14]))
                 saturated[k], u = clipped != u, clipped
         correction[k] = u
