@@ -127,7 +127,8 @@ def main(argv=None) -> int:
         if "cvodes_s" in figures:
             line += (f"; CVODES restarted each step {figures['cvodes_s']:.2f} s "
                      f"({figures['cvodes_s'] / figures['rk4_s']:.1f}x); final alpha "
-                     f"{figures['final_alpha_deg']:.6f} vs {figures['final_alpha_cvodes_deg']:.6f} deg")
+                     f"{figures['final_alpha_deg']:.6f} vs "
+                     f"{figures['final_alpha_cvodes_deg']:.6f} deg")
         print(line)
     return 0
 

@@ -97,12 +97,13 @@ def _worker(job: ClosedLoopJob) -> _Worker:
     key = (job.scenario.source, job.scenario.raw["name"], job.knots.tobytes())
     if key not in _WORKERS:
         profile = KnotProfile(*job.knots.T)
+        control_step = job.scenario.control.control_step_s
         design = DeploymentProblem.from_scenario(design_scenario(job.scenario))
-        step = SpoolStep(design.dynamics, design, profile, job.scenario.control.control_step_s)
+        step = SpoolStep(design.dynamics, design, profile, control_step)
         truth_dynamics = DeploymentDynamics(job.scenario, "scenario")
         law = TrackingLaw(job.times_s, job.reference, job.gains, step, job.cost_to_go)
-        _WORKERS[key] = _Worker(law, predictive_law(job.scenario, law, design), SpoolStep(truth_dynamics, design, profile,
-                                          job.scenario.control.control_step_s),
+        truth = SpoolStep(truth_dynamics, design, profile, control_step)
+        _WORKERS[key] = _Worker(law, predictive_law(job.scenario, law, design), truth,
                                 truth_dynamics, design,
                                 DeploymentProblem.from_scenario(job.scenario))
     return _WORKERS[key]

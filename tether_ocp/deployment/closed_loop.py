@@ -6,10 +6,10 @@ The design model is the scenario with point-mass gravity alone (``design_forces 
 way; the law comes from the design model (:mod:`tether_ocp.deployment.tracking`, or
 :mod:`tether_ocp.deployment.predictive` with ``law = "nmpc"``), the flight from the
 scenario's [forces] and its [tether] line, rigid or elastic, seen through the sensors'
-noise (:mod:`tether_ocp.deployment.measurement`). The reference is designed inside the bounds the flights are judged by: to
-``reference_bounds_share`` of the final libration bounds and ``reference_margin_factor``
-times the tension margin, since an optimum rides its bounds and a tracked flight then
-ends on either side of them. The same optimum is also flown open loop (its jerk program
+noise (:mod:`tether_ocp.deployment.measurement`). The reference is designed inside the
+bounds the flights are judged by: to ``reference_bounds_share`` of the final libration
+bounds and ``reference_margin_factor`` times the tension margin, since an optimum rides its
+bounds and a tracked flight then ends on either side of them. The same optimum is also flown open loop (its jerk program
 uncorrected) on the truth, so the two can be compared sample by sample.
 
 A flight succeeds when every final libration bound holds at t_f and the tension stays at
